@@ -1,0 +1,376 @@
+"""The paper's campaigns: Tables 1, 2, 4 and the laboratory case, with every setting named.
+
+Each ``table*`` function takes a :class:`PaperSettings` and returns a :class:`TableOutput`
+(results rows, paper-comparison rows, traces). The settings that the paper leaves out are
+fields here, documented with their source (REPRODUCTION.md), never constants in the code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import pandas as pd
+
+from controllers import (AVR_PID_SETS, AVR_PID_UNAVAILABLE, ClosedLoop, Integral, PiecewiseConstant, QFilter,
+                         SettlingBand, avr_dobc, avr_loop, iae, ise, itae, itse, lab_dobc, lab_loop,
+                         lfc_dobc, lfc_loop, max_overshoot, nadir, peak_abs, peak_time, rocof,
+                         settling_time, simulate)
+from plants import APPENDIX_A_AVR, APPENDIX_A_LFC, AVRParameters, LFCParameters
+
+from .reference import Tolerance, compare, compare_at_most, printed_resolution, unavailable
+
+__all__ = ["PaperSettings", "PAPER_SETTINGS", "TableOutput", "table1", "table2", "table4", "lab",
+           "lfc_controllers", "TABLE1_LAMBDAS", "lfc_metrics"]
+
+TABLE1_LAMBDAS = (5.0, 4.0, 3.0, 2.0, 1.0, 0.5, 0.2, 0.15, 0.1, 0.05, 0.01)
+"""The λ values of Table 1 [s]."""
+
+
+@dataclass(frozen=True, slots=True)
+class PaperSettings:
+    """Every setting that reproduces the paper's tables (REPRODUCTION.md gives the sources).
+
+    Attributes
+    ----------
+    lfc : LFCParameters
+        LFC plant (Appendix A).
+    avr : AVRParameters
+        AVR plant (Appendix A).
+    dt : float
+        Sample time [s] of the LFC and AVR loops.
+    t_step : float
+        Time of the disturbance steps [s] (1 s, not 0).
+    lfc_horizon : float
+        Horizon [s] over which LFC indices are integrated from t = 0.
+    K_i : float
+        LFC integral gain [p.u./(Hz·s)], not in the paper; 0.2 reproduces Table 4 Integral.
+    q_order, q_lambda : int, float
+        LFC DOBC Q-filter 1/(λs+1)ⁿ: n = 3, λ = 0.01 s reproduce Tables 3 and 4.
+    dP_pv, dP_L : float
+        Table 4 disturbance steps [p.u.] (printed: −0.066 and +0.133).
+    delay : float
+        Communication delay on the frequency measurement in Case C [s].
+    noise_power : float
+        Case D load white-noise power [p.u.²·s], as Simulink's band-limited white noise
+        (not in the paper; its Case D indices move < 2 % from Case B, so it is small:
+        1e-9 gives a sample standard deviation of 3.2e-4 p.u.).
+    noise_sample_time : float
+        Case D noise sample (hold) time [s]; sample variance = power / sample time.
+    noise_seed : int
+        Seed of the Case D noise.
+    settling_band : float
+        Settling band, fraction of the peak |Δf| (LFC) or of the final value (AVR).
+    avr_horizon : float
+        Horizon [s] of the AVR step responses.
+    avr_dobc_structure : str
+        ``"feedforward"`` (closest structure found) or ``"observer"`` (textbook DOB).
+    avr_q_order, avr_q_lambda : int, float
+        AVR Q-filter (paper Eq. 16: n = 4, λ = 0.01 s).
+    avr_delay : float
+        Table 2 Case B delay on the sensed voltage [s].
+    lab_K_i, lab_q_order, lab_q_lambda : float, int, float
+        Lab loop: integral 0.01, Q = 1/(0.02s+1)² (paper Sec. plant identification).
+    lab_dt, lab_horizon : float
+        Lab sample time and horizon [s].
+    lab_integral_peak : float
+        The lab disturbance is scaled so that the integral loop's peak equals this [Hz]
+        (the rig's input units are unknown; only ratios are compared).
+    """
+
+    lfc: LFCParameters = APPENDIX_A_LFC
+    avr: AVRParameters = APPENDIX_A_AVR
+    dt: float = 1e-3
+    t_step: float = 1.0
+    lfc_horizon: float = 30.0
+    K_i: float = 0.2
+    q_order: int = 3
+    q_lambda: float = 0.01
+    dP_pv: float = -0.066
+    dP_L: float = 0.133
+    delay: float = 0.02
+    noise_power: float = 1e-9
+    noise_sample_time: float = 0.01
+    noise_seed: int = 2023
+    settling_band: float = 0.05
+    avr_horizon: float = 10.0
+    avr_dobc_structure: str = "feedforward"
+    avr_q_order: int = 4
+    avr_q_lambda: float = 0.01
+    avr_delay: float = 0.02
+    lab_K_i: float = 0.01
+    lab_q_order: int = 2
+    lab_q_lambda: float = 0.02
+    lab_dt: float = 1e-4
+    lab_horizon: float = 10.0
+    lab_integral_peak: float = 2.4
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f"PaperSettings: {f.name}={v!r} must be finite")
+        for name in ("dt", "lfc_horizon", "avr_horizon", "noise_sample_time", "lab_dt", "lab_horizon",
+                     "settling_band", "lab_integral_peak", "K_i", "q_lambda", "avr_q_lambda", "lab_q_lambda"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} must be > 0")
+        for name in ("delay", "avr_delay", "noise_power", "t_step"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} must be >= 0")
+
+    def as_dict(self) -> dict:
+        """Flat dict of every setting (plant parameters prefixed ``lfc.``/``avr.``) for provenance."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, (LFCParameters, AVRParameters)):
+                out.update({f"{f.name}.{g.name}": getattr(v, g.name) for g in fields(v)})
+            else:
+                out[f.name] = v
+        return out
+
+
+PAPER_SETTINGS = PaperSettings()
+"""The settings that reproduce the paper (REPRODUCTION.md)."""
+
+
+@dataclass(slots=True)
+class TableOutput:
+    """What one paper campaign produces."""
+
+    results: list[dict] = field(default_factory=list)
+    comparison: list[dict] = field(default_factory=list)
+    traces: dict[str, pd.DataFrame] = field(default_factory=dict)
+    extra: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    def extend(self, other: "TableOutput") -> None:
+        self.results += other.results
+        self.comparison += other.comparison
+        self.traces.update(other.traces)
+        self.extra.update(other.extra)
+
+
+def _trace_frame(t: np.ndarray, columns: dict[str, np.ndarray], every: int) -> pd.DataFrame:
+    # Traces are for plots: keep every 10 ms so the report stays small.
+    data = {"t": np.round(t[::every], 9)} | {k: v[::every] for k, v in columns.items()}
+    return pd.DataFrame(data)
+
+
+# ---------------------------------------------------------------- Table 1
+
+def _t1_tol(lam: float, metric: str) -> Tolerance:
+    # Our values are exact closed forms, so the only slack is the paper's rounding.
+    half = printed_resolution("1", "filter_q4", f"lambda={lam:g}", metric)
+    return Tolerance(abs=half, why="half a unit in the paper's last printed digit")
+
+
+def _table1_reason(lam: float, metric: str) -> str:
+    if metric == "cutoff":
+        return ("no common cut-off definition reproduces the paper's column; the −3 dB cut-off of "
+                "1/(λs+1)⁴ is 0.435/λ rad/s")
+    if lam == 0.15:
+        return "the paper repeats the λ = 0.2 values for λ = 0.15"
+    if lam in (0.1, 0.05, 0.01):
+        return "the paper repeats one value for λ = 0.1, 0.05 and 0.01"
+    return "the paper's value does not follow from Q(s) = 1/(λs+1)⁴ at 0.1 rad/s"
+
+
+def table1(settings: PaperSettings = PAPER_SETTINGS) -> TableOutput:
+    """Table 1: gain [dB] and phase [deg] of Q = 1/(λs+1)⁴ at 0.1 rad/s, −3 dB cut-off [rad/s]."""
+    out = TableOutput()
+    omega = np.logspace(-3, 3, 241)
+    bode = []
+    for lam in TABLE1_LAMBDAS:
+        q = QFilter(4, lam)
+        values = {"gain_at_0.1rad_s": float(q.gain_db(0.1)), "phase_at_0.1rad_s": float(q.phase_deg(0.1)),
+                  "cutoff": q.cutoff(-3.0)}
+        out.results.append({"campaign": "table1", "case": "filter_q4", "scenario": f"lambda={lam:g}",
+                            "controller": "Q4", **values})
+        for metric in ("gain_at_0.1rad_s", "phase_at_0.1rad_s", "cutoff"):
+            out.comparison.append(compare("1", "filter_q4", f"lambda={lam:g}", metric, values[metric],
+                                          _t1_tol(lam, metric), _table1_reason(lam, metric)))
+        bode.append(pd.DataFrame({"lambda": lam, "omega": omega, "gain_db": q.gain_db(omega),
+                                  "phase_deg": q.phase_deg(omega)}))
+    out.extra["qfilter_bode"] = pd.concat(bode, ignore_index=True)
+    return out
+
+
+# ---------------------------------------------------------------- LFC (Table 4)
+
+def lfc_controllers(settings: PaperSettings, delay: float = 0.0,
+                    lfc: LFCParameters | None = None) -> dict[str, ClosedLoop]:
+    """The Integral and DOBC LFC loops of the paper under ``settings``."""
+    p = settings.lfc if lfc is None else lfc
+    base = Integral(settings.K_i)
+    return {
+        "Integral": lfc_loop(p, base, None, delay=delay, dt=settings.dt),
+        "DOBC": lfc_loop(p, base, lfc_dobc(p, settings.q_order, settings.q_lambda), delay=delay, dt=settings.dt),
+    }
+
+
+def lfc_metrics(t: np.ndarray, df: np.ndarray, band: SettlingBand) -> dict[str, np.ndarray]:
+    """Every LFC index of one or a batch of Δf responses [Hz]."""
+    return {"ISE": ise(t, df), "ITSE": itse(t, df), "IAE": iae(t, df), "ITAE": itae(t, df),
+            "df_max": peak_abs(df), "peak_time": peak_time(t, df), "nadir": nadir(df),
+            "rocof": rocof(t, df), "settling_time": settling_time(t, df, band)}
+
+
+_T4_PEAK = Tolerance(rel=0.05, why="issue target for peaks")
+_T4_INDEX = Tolerance(rel=0.15, why="issue target for ISE/IAE; horizon and solver of the paper unknown")
+_T4_REASONS = {
+    ("C", "Integral"): ("Case C Integral indices stay off (also with a Padé delay, REPRODUCTION.md): "
+                        "the loop is lightly damped and the paper's delay implementation and horizon "
+                        "are not stated; the peak matches"),
+    ("settling", "DOBC"): ("the DOBC response rings on the lightly damped droop mode (≈0.89 Hz, "
+                           "−0.41 ± j5.59 rad/s), so with a band relative to its small peak it settles late; "
+                           "no band tried reproduces 3.97 s"),
+}
+
+
+def _t4_reason(case: str, controller: str, metric: str) -> str:
+    if metric == "settling_time" and controller == "DOBC":
+        return _T4_REASONS[("settling", "DOBC")]
+    if case == "C" and controller == "Integral":
+        return _T4_REASONS[("C", "Integral")]
+    if case == "D":
+        return "Case D noise power and seed are not stated; they are parameters here"
+    return ""
+
+
+def _t4_inputs(settings: PaperSettings, case: str) -> dict:
+    h = settings.lfc_horizon
+    if case != "D":
+        return {"dP_pv": PiecewiseConstant.step(settings.dP_pv, settings.t_step, 0.1, h),
+                "dP_L": PiecewiseConstant.step(settings.dP_L, settings.t_step, 0.1, h)}
+    ts = settings.noise_sample_time
+    pv = PiecewiseConstant.step(settings.dP_pv, settings.t_step, ts, h)
+    load = PiecewiseConstant.step(settings.dP_L, settings.t_step, ts, h).values
+    rng = np.random.default_rng(settings.noise_seed)
+    noise = rng.normal(0.0, math.sqrt(settings.noise_power / ts), size=load.shape)
+    return {"dP_pv": pv, "dP_L": PiecewiseConstant(ts, load + noise)}
+
+
+def table4(settings: PaperSettings = PAPER_SETTINGS) -> TableOutput:
+    """Table 4: Integral vs DOBC LFC under the worst step (B), with delay (C), with load noise (D)."""
+    out = TableOutput()
+    band = SettlingBand(settings.settling_band, "relative", "peak")
+    every = max(1, round(0.01 / settings.dt))
+    for case in ("B", "C", "D"):
+        loops = lfc_controllers(settings, delay=settings.delay if case == "C" else 0.0)
+        traces = {}
+        for name, loop in loops.items():
+            outs = ("df", "d_hat", "d_actual") if name == "DOBC" else ("df",)
+            r = simulate(loop, _t4_inputs(settings, case), settings.lfc_horizon, outs)
+            m = {k: float(v[0]) for k, v in lfc_metrics(r.t, r["df"], band).items()}
+            out.results.append({"campaign": "table4", "case": case, "scenario": f"case_{case}",
+                                "controller": name, **m, "settling_band": band.describe(),
+                                "stable": loop.stable, "delay": loop.delay})
+            traces |= {f"{name}:{o}": r[o][0] for o in outs}
+            for metric in ("ISE", "ITSE", "IAE", "ITAE", "df_max", "settling_time"):
+                tol = _T4_PEAK if metric == "df_max" else _T4_INDEX
+                reason = _t4_reason(case, name, metric)
+                if metric == "settling_time":
+                    reason = f"band {band.describe()}; " + (reason or "outside tolerance")
+                out.comparison.append(compare("4", case, name, metric, m[metric], tol, reason))
+        out.traces[f"table4_{case}"] = _trace_frame(r.t, traces, every)
+    return out
+
+
+# ---------------------------------------------------------------- Table 2 (AVR)
+
+_T2_TOL = Tolerance(rel=0.10, why="issue target for the TLBO row")
+_T2_REASONS = {
+    "ABC": "the ABC gains of Gozde & Taplamacioglu (2011) are not the paper's (it cites Soliman & Ali 2021)",
+    "DOBC": ("the paper does not state its AVR DOBC structure; this is the closest found "
+             "(TLBO PID + inverse-model feed-forward Q·G_n⁻¹·V_ref), not a match"),
+    "TLBO": "TLBO gains of Chatterjee & Mukherjee (2016)",
+}
+
+
+def _avr_controllers(settings: PaperSettings, delay: float) -> dict[str, ClosedLoop]:
+    loops = {name: avr_loop(settings.avr, s.pid, delay=delay, dt=settings.dt) for name, s in AVR_PID_SETS.items()}
+    loops["DOBC"] = avr_loop(settings.avr, AVR_PID_SETS["TLBO"].pid,
+                             avr_dobc(settings.avr, settings.avr_q_order, settings.avr_q_lambda),
+                             structure=settings.avr_dobc_structure, delay=delay, dt=settings.dt)
+    return loops
+
+
+def table2(settings: PaperSettings = PAPER_SETTINGS) -> TableOutput:
+    """Table 2: AVR unit step in V_ref without (A) and with (B) a sensed-voltage delay.
+
+    Indices use the controller's error V_ref − V_s (the paper's V_error); MO is the peak V_t.
+    """
+    out = TableOutput()
+    band = SettlingBand(settings.settling_band, "relative", "final")
+    every = max(1, round(0.01 / settings.dt))
+    for case, delay in (("A", 0.0), ("B", settings.avr_delay)):
+        traces = {}
+        for name, loop in _avr_controllers(settings, delay).items():
+            r = simulate(loop, {"V_ref": PiecewiseConstant.step(1.0, 0.0, 0.1, settings.avr_horizon)},
+                         settings.avr_horizon, ("Vt", "Vs"))
+            t, vt, e = r.t, r["Vt"][0], 1.0 - r["Vs"][0]
+            m = {"ISE": float(ise(t, e)), "ITSE": float(itse(t, e)), "IAE": float(iae(t, e)),
+                 "ITAE": float(itae(t, e)), "MO": float(max_overshoot(vt)),
+                 "settling_time": float(settling_time(t, vt, band, final=1.0))}
+            gains = AVR_PID_SETS["TLBO" if name == "DOBC" else name].pid
+            out.results.append({"campaign": "table2", "case": case, "scenario": f"case_{case}", "controller": name,
+                                **m, "settling_band": band.describe(), "stable": loop.stable, "delay": delay,
+                                "K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d,
+                                "source": _T2_REASONS.get(name, AVR_PID_SETS.get(name, gains) and
+                                                          getattr(AVR_PID_SETS.get(name), "citation", ""))})
+            traces[f"{name}:Vt"] = vt
+            if name in ("PSO", "ZN"):
+                continue  # literature sets not in the paper's table
+            for metric, val in m.items():
+                reason = _T2_REASONS.get(name, "") if name != "TLBO" else ""
+                if metric == "settling_time":
+                    reason = f"band {band.describe()}; " + (reason or "outside tolerance")
+                out.comparison.append(compare("2", case, name, metric, val, _T2_TOL, reason))
+        for name, why in AVR_PID_UNAVAILABLE.items():
+            for metric in ("ISE", "ITSE", "IAE", "ITAE", "MO", "settling_time"):
+                out.comparison.append(unavailable("2", case, name, metric, why))
+        out.traces[f"table2_{case}"] = _trace_frame(t, traces, every)
+    return out
+
+
+# ---------------------------------------------------------------- Laboratory case
+
+def lab(settings: PaperSettings = PAPER_SETTINGS) -> TableOutput:
+    """Lab case: input-disturbance step on the identified plant, Integral vs DOBC.
+
+    Recovery time = settling into ±band of the peak, measured from the step.
+    """
+    out = TableOutput()
+    band = SettlingBand(settings.settling_band, "relative", "peak")
+    loops = {"Integral": lab_loop(base=Integral(settings.lab_K_i), dt=settings.lab_dt),
+             "DOBC": lab_loop(base=Integral(settings.lab_K_i), dobc=lab_dobc(order=settings.lab_q_order,
+                                                                            lam=settings.lab_q_lambda),
+                              dt=settings.lab_dt)}
+    step = PiecewiseConstant.step(1.0, settings.t_step, 0.1, settings.lab_horizon)
+    unit = {n: simulate(lp, {"d": step}, settings.lab_horizon, ("y_out",)) for n, lp in loops.items()}
+    scale = settings.lab_integral_peak / float(peak_abs(unit["Integral"]["y_out"][0]))
+    traces, peaks = {}, {}
+    for name, r in unit.items():
+        y = scale * r["y_out"][0]
+        peaks[name] = float(peak_abs(y))
+        rec = float(settling_time(r.t, y, band)) - settings.t_step
+        out.results.append({"campaign": "lab", "case": "hardware", "scenario": "lab_step", "controller": name,
+                            "df_max": peaks[name], "recovery_time": rec, "peak_time": float(peak_time(r.t, y)),
+                            "settling_band": band.describe(), "disturbance": scale, "stable": loops[name].stable})
+        traces[f"{name}:df"] = y
+        if name == "Integral":
+            out.comparison.append(compare("hw", "hardware", name, "df_max", peaks[name], Tolerance(rel=1e-9),
+                                          "") | {"reason": "calibrated: the disturbance is scaled so this equals "
+                                                           "the paper (the rig's input units are unknown)"})
+            out.comparison.append(compare("hw", "hardware", name, "recovery_time", rec,
+                                          Tolerance(rel=0.2, why="paper says 'around 4.5 s'")))
+        else:
+            ratio = peaks["DOBC"] / peaks["Integral"]
+            out.comparison.append(compare("hw", "hardware", name, "df_max", peaks[name], Tolerance(rel=0.05),
+                                          f"identified 2nd-order model vs physical rig: reproduced peak ratio "
+                                          f"DOBC/Integral = {ratio:.3f} vs paper {0.4 / 2.4:.3f}"))
+            out.comparison.append(compare_at_most("hw", "hardware", name, "recovery_time", rec,
+                                                  "paper says 'less than a second'"))
+    out.traces["lab"] = _trace_frame(unit["Integral"].t, traces, max(1, round(0.01 / settings.lab_dt)))
+    return out

@@ -1,0 +1,22 @@
+"""Controllers (integral, PID, DOBC add-on), closed-loop assembly, batched simulation, metrics."""
+
+from ._errors import ControllerError, FilterOrderError, UnstableLoopError
+from .dobc import DOBC, relative_degree
+from .loops import (DEFAULT_DT, IDEAL_DERIVATIVE_N, ClosedLoop, avr_dobc, avr_loop, close_loop,
+                    lab_dobc, lab_loop, lfc_dobc, lfc_loop)
+from .metrics import (SettlingBand, iae, ise, itae, itse, max_overshoot, nadir, peak_abs, peak_time,
+                      rocof, settling_time)
+from .pid import AVR_PID_SETS, AVR_PID_UNAVAILABLE, PID, Integral, LiteraturePID
+from .qfilter import QFilter
+from .simulate import PiecewiseConstant, Response, SimulationError, simulate, step_input
+
+__all__ = [
+    "ControllerError", "FilterOrderError", "UnstableLoopError", "SimulationError",
+    "QFilter", "Integral", "PID", "LiteraturePID", "AVR_PID_SETS", "AVR_PID_UNAVAILABLE",
+    "DOBC", "relative_degree",
+    "ClosedLoop", "close_loop", "lfc_loop", "lfc_dobc", "avr_loop", "avr_dobc", "lab_loop", "lab_dobc",
+    "DEFAULT_DT", "IDEAL_DERIVATIVE_N",
+    "Response", "PiecewiseConstant", "simulate", "step_input",
+    "ise", "itse", "iae", "itae", "peak_abs", "peak_time", "nadir", "max_overshoot", "rocof",
+    "SettlingBand", "settling_time",
+]

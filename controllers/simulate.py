@@ -1,0 +1,285 @@
+"""Batched simulation of a discretised closed loop by block lifting.
+
+The recursion x[k+1] = A x[k] + B w[k], y[k] = C x[k] + D w[k] is evaluated L samples at a
+time: one block is two matrix products over the whole batch,
+``Y = X·Oᵀ + W·Tᵀ`` and ``X⁺ = X·(A^L)ᵀ + W·Γᵀ`` with the observability stack O, the
+block-Toeplitz impulse matrix T and the reachability row Γ. This is the same arithmetic as
+the recursion (linearity and time invariance), but Python touches each block, not each sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ._errors import UnstableLoopError
+from .loops import ClosedLoop
+
+__all__ = ["Response", "PiecewiseConstant", "simulate", "step_input", "SimulationError"]
+
+
+class SimulationError(ValueError):
+    """The simulation request is inconsistent (unknown signal, wrong shape)."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Response:
+    """Batched time response.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n_samples,).
+    outputs : dict[str, numpy.ndarray]
+        Output name → array of shape (batch, n_samples).
+    inputs : dict
+        Input name → the applied input: an array (batch, n_samples) or a
+        :class:`PiecewiseConstant`.
+    """
+
+    t: np.ndarray
+    outputs: dict[str, np.ndarray]
+    inputs: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.outputs[name]
+        except KeyError:
+            raise SimulationError(f"output={name!r} not in {sorted(self.outputs)}") from None
+
+    @property
+    def batch(self) -> int:
+        return next(iter(self.outputs.values())).shape[0]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PiecewiseConstant:
+    """An input held constant over periods: the cheap representation of steps and of the
+    worst-case trajectories.
+
+    Attributes
+    ----------
+    period : float
+        Period length [s], an integer multiple of the loop's dt.
+    values : numpy.ndarray
+        Shape (batch, n_periods) or (n_periods,); value k holds on [k·period, (k+1)·period),
+        the last value holds to the end of the horizon.
+    """
+
+    period: float
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=float)
+        v = v[None, :] if v.ndim == 1 else v
+        if v.ndim != 2 or v.shape[1] == 0 or not np.all(np.isfinite(v)):
+            raise SimulationError(f"PiecewiseConstant: values shape={v.shape} must be finite (batch, n_periods)")
+        if not (np.isfinite(self.period) and self.period > 0):
+            raise SimulationError(f"PiecewiseConstant: period={self.period!r} must be > 0 [s]")
+        object.__setattr__(self, "values", v)
+
+    @classmethod
+    def step(cls, amplitude: float | np.ndarray, t_step: float, period: float, horizon: float) -> "PiecewiseConstant":
+        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` [s], on a ``period`` grid."""
+        k = round(t_step / period)
+        if abs(k * period - t_step) > 1e-9:
+            raise SimulationError(f"step: t_step={t_step!r} is not on the period={period!r} grid")
+        n = max(int(np.ceil(horizon / period - 1e-9)), k + 1)
+        amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
+        v = np.zeros((amp.size, n))
+        v[:, k:] = amp[:, None]
+        return cls(period, v)
+
+    def samples(self, dt: float, n_samples: int) -> np.ndarray:
+        """Per-sample array of shape (batch, n_samples)."""
+        idx = np.minimum(np.arange(n_samples) // _period_samples(self.period, dt), self.values.shape[1] - 1)
+        return self.values[:, idx]
+
+
+def _period_samples(period: float, dt: float) -> int:
+    q = round(period / dt)
+    if q < 1 or abs(q * dt - period) > 1e-9 * max(1.0, period):
+        raise SimulationError(f"period={period!r} must be an integer multiple of dt={dt!r}")
+    return q
+
+
+def step_input(t: np.ndarray, amplitude: float | np.ndarray, t_step: float = 1.0) -> np.ndarray:
+    """Step of ``amplitude`` (scalar or per-scenario array) applied at ``t_step`` [s].
+
+    Returns shape (batch, n_samples); the step is on the first sample with t ≥ t_step
+    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly).
+    """
+    amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
+    on = (t >= t_step - 1e-9).astype(float)
+    return amp[:, None] * on[None, :]
+
+
+_BLOCK = 100
+"""Block length [samples]. Inputs that only change on block boundaries (steps on a 0.1 s grid
+at dt = 1 ms) take the constant-input path, whose cost per sample is p·(n + m) flops."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Lifted:
+    obs: np.ndarray      # (L·p, n)   C A^k
+    toe: np.ndarray      # (L·p, L·m) block-Toeplitz of Markov parameters
+    steps: np.ndarray    # (L·p, m)   D + C Σ_{i<k} A^i B (response to a constant input)
+    a_l: np.ndarray      # (n, n)     A^L
+    reach: np.ndarray    # (n, L·m)   [A^{L-1}B … B]
+    reach_sum: np.ndarray  # (n, m)   Σ_{i<L} A^i B
+
+
+def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: int) -> _Lifted:
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    powers_b = np.empty((length, n, m))  # A^k B
+    obs = np.empty((length, p, n))
+    ak = np.eye(n)
+    for k in range(length):
+        obs[k] = C @ ak
+        powers_b[k] = ak @ B
+        ak = A @ ak
+    markov = np.concatenate([D[None], np.einsum("pn,knm->kpm", C, powers_b[:-1])], axis=0)
+    toe = np.zeros((length, p, length, m))
+    for i in range(length):
+        toe[i, :, : i + 1, :] = markov[i::-1].transpose(1, 0, 2)
+    steps = np.cumsum(markov, axis=0)
+    reach = powers_b[::-1].transpose(1, 0, 2).reshape(n, length * m)
+    return _Lifted(obs.reshape(length * p, n), toe.reshape(length * p, length * m),
+                   steps.reshape(length * p, m), ak, reach, powers_b.sum(axis=0))
+
+
+_LIFT_CACHE: dict[tuple, _Lifted] = {}
+
+
+def _lifted_for(loop: ClosedLoop, rows: tuple[int, ...], length: int) -> _Lifted:
+    key = (id(loop.system), rows, length)
+    if key not in _LIFT_CACHE:
+        if len(_LIFT_CACHE) > 64:
+            _LIFT_CACHE.clear()
+        sys = loop.system
+        _LIFT_CACHE[key] = _lift(np.asarray(sys.A, float), np.asarray(sys.B, float),
+                                 np.asarray(sys.C, float)[list(rows)], np.asarray(sys.D, float)[list(rows)],
+                                 length)
+    return _LIFT_CACHE[key]
+
+
+def _as_batch(name: str, value, n_samples: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full((1, n_samples), float(arr))
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != n_samples:
+        raise SimulationError(f"input {name!r}: shape={arr.shape} must be (batch, {n_samples}) or ({n_samples},)")
+    if not np.all(np.isfinite(arr)):
+        raise SimulationError(f"input {name!r} contains non-finite values")
+    return arr
+
+
+def simulate(loop: ClosedLoop, inputs: Mapping[str, object], horizon: float,
+             outputs: tuple[str, ...] | None = None, *, allow_unstable: bool = False) -> Response:
+    """Simulate a batch of scenarios through ``loop`` from rest.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The discretised closed loop.
+    inputs : mapping
+        Input name → scalar, :class:`PiecewiseConstant`, or (n_samples,) / (batch, n_samples)
+        array held per sample (ZOH). Missing inputs are zero; batches of 1 broadcast.
+        When every input is a scalar or a PiecewiseConstant of one period, blocks of one
+        period are propagated at once (p·(n+m) flops per sample, no per-sample input arrays).
+    horizon : float
+        Final time [s]; samples are t = 0, dt, …, horizon.
+    outputs : tuple of str, optional
+        Outputs to compute (default all); fewer outputs is proportionally faster.
+    allow_unstable : bool
+        Simulate an unstable loop anyway (default: raise :class:`UnstableLoopError`).
+
+    Returns
+    -------
+    Response
+    """
+    if not allow_unstable and not loop.stable:
+        raise UnstableLoopError(
+            f"loop {loop.name!r} is unstable: spectral radius={loop.spectral_radius:.6f}, "
+            f"slowest pole={loop.slowest_pole:.4g} rad/s"
+        )
+    n_samples = int(round(horizon / loop.dt)) + 1
+    t = np.arange(n_samples) * loop.dt
+    unknown = set(inputs) - set(loop.inputs)
+    if unknown:
+        raise SimulationError(f"inputs={sorted(unknown)} not in loop inputs {list(loop.inputs)}")
+    outs = tuple(loop.outputs) if outputs is None else tuple(outputs)
+    bad = [o for o in outs if o not in loop.outputs]
+    if bad:
+        raise SimulationError(f"outputs={bad} not in loop outputs {list(loop.outputs)}")
+    raw = {k: inputs.get(k, 0.0) for k in loop.inputs}
+    periods = {v.period for v in raw.values() if isinstance(v, PiecewiseConstant)}
+    if len(periods) == 1 and all(isinstance(v, PiecewiseConstant) or np.ndim(v) == 0 for v in raw.values()):
+        period = periods.pop()
+        blocks = {k: v.values if isinstance(v, PiecewiseConstant) else np.full((1, 1), float(v))
+                  for k, v in raw.items()}
+        batch = _common_batch({k: b.shape[0] for k, b in blocks.items()})
+        y = _run_blocks(loop, blocks, outs, batch, n_samples, _period_samples(period, loop.dt))
+        applied = {k: v for k, v in raw.items()}
+    else:
+        arrays = {k: v.samples(loop.dt, n_samples) if isinstance(v, PiecewiseConstant)
+                  else _as_batch(k, v, n_samples) for k, v in raw.items()}
+        batch = _common_batch({k: a.shape[0] for k, a in arrays.items()})
+        arrays = {k: np.broadcast_to(a, (batch, n_samples)) for k, a in arrays.items()}
+        y = _run(loop, arrays, outs, batch, n_samples)
+        applied = arrays
+    return Response(t, {o: y[:, i, :].T for i, o in enumerate(outs)}, applied)
+
+
+def _common_batch(sizes: dict[str, int]) -> int:
+    batch = max(sizes.values())
+    for k, b in sizes.items():
+        if b not in (1, batch):
+            raise SimulationError(f"input {k!r}: batch={b} does not match batch={batch}")
+    return batch
+
+
+def _run(loop: ClosedLoop, arrays: dict, outs: tuple, batch: int, n_samples: int) -> np.ndarray:
+    """Return outputs as an array (n_samples, p, batch); batch-last keeps every store contiguous."""
+    rows = tuple(loop.outputs.index(o) for o in outs)
+    length = min(_BLOCK, n_samples)
+    lift = _lifted_for(loop, rows, length)
+    n_blocks = -(-n_samples // length)
+    m, p = len(loop.inputs), len(rows)
+    w = np.zeros((n_blocks * length, m, batch))
+    for i, k in enumerate(loop.inputs):
+        w[:n_samples, i, :] = arrays[k].T
+    w = w.reshape(n_blocks, length, m, batch)
+    y = np.empty((n_blocks, length * p, batch))
+    x = np.zeros((lift.a_l.shape[0], batch))
+    wf = w.reshape(n_blocks, length * m, batch)
+    for j in range(n_blocks):
+        np.matmul(lift.obs, x, out=y[j])
+        y[j] += lift.toe @ wf[j]
+        x = lift.a_l @ x + lift.reach @ wf[j]
+    return y.reshape(n_blocks * length, p, batch)[:n_samples]
+
+
+def _run_blocks(loop: ClosedLoop, blocks: dict, outs: tuple, batch: int, n_samples: int,
+                length: int) -> np.ndarray:
+    """Constant-per-block inputs: blocks[k] has shape (1 or batch, n_periods)."""
+    rows = tuple(loop.outputs.index(o) for o in outs)
+    lift = _lifted_for(loop, rows, length)
+    n_blocks = -(-n_samples // length)
+    m, p = len(loop.inputs), len(rows)
+    wb = np.empty((n_blocks, m, batch))
+    for i, k in enumerate(loop.inputs):
+        v = blocks[k]
+        idx = np.minimum(np.arange(n_blocks), v.shape[1] - 1)
+        wb[:, i, :] = v[:, idx].T
+    y = np.empty((n_blocks, length * p, batch))
+    x = np.zeros((lift.a_l.shape[0], batch))
+    for j in range(n_blocks):
+        np.matmul(lift.obs, x, out=y[j])
+        y[j] += lift.steps @ wb[j]
+        x = lift.a_l @ x + lift.reach_sum @ wb[j]
+    return y.reshape(n_blocks * length, p, batch)[:n_samples]

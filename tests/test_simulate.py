@@ -1,0 +1,88 @@
+"""Batched simulator vs control.forced_response and closed forms."""
+
+import control as ct
+import numpy as np
+import pytest
+
+from controllers import (PiecewiseConstant, SimulationError, lfc_dobc, lfc_loop, close_loop, simulate,
+                         step_input)
+
+
+@pytest.fixture(scope="module")
+def dobc_loop():
+    return lfc_loop(dobc=lfc_dobc())
+
+
+def test_arbitrary_inputs_match_forced_response(dobc_loop):
+    # Same discrete recursion evaluated two ways: agree to round-off (1e-10 of a 0.1 Hz signal).
+    rng = np.random.default_rng(1)
+    horizon = 3.0
+    n = int(round(horizon / dobc_loop.dt)) + 1
+    u = rng.normal(size=(3, 2, n)) * 0.05
+    r = simulate(dobc_loop, {"dP_pv": u[:, 0], "dP_L": u[:, 1]}, horizon)
+    t = np.arange(n) * dobc_loop.dt
+    for b in range(3):
+        ref = ct.forced_response(dobc_loop.system, T=t, U=u[b])
+        for i, name in enumerate(dobc_loop.outputs):
+            np.testing.assert_allclose(r[name][b], ref.outputs[i], atol=1e-10)
+
+
+def test_piecewise_and_per_sample_paths_agree(dobc_loop):
+    pc = PiecewiseConstant(0.1, np.array([[0, 0.1, -0.05, 0.2, 0.0], [0.1, 0.1, 0.1, 0.0, 0.3]]))
+    r1 = simulate(dobc_loop, {"dP_L": pc}, 2.0, ("df",))
+    r2 = simulate(dobc_loop, {"dP_L": pc.samples(dobc_loop.dt, 2001)}, 2.0, ("df",))
+    np.testing.assert_allclose(r1["df"], r2["df"], atol=1e-12)  # two algebraic forms of one recursion
+
+
+def test_first_order_step_closed_form():
+    # A first-order lag closed by unity feedback: y = K/(1+K)·(1 − e^{−(1+K)t/T}); ZOH is exact for a step.
+    lag = ct.ss(ct.tf([2.0], [0.5, 1.0]), inputs=["e"], outputs=["y_p"])
+    err = ct.summing_junction(["r", "-m"], "e")
+    out = ct.ss([], [], [], [[1.0]], inputs=["y_p"], outputs=["y"])
+    outp = ct.ss([], [], [], [[1.0]], inputs=["y_p"], outputs=["yo"])
+    open_sys = ct.interconnect([lag, err, out, outp], inputs=["r", "m"], outputs=["yo", "y"])
+    loop = close_loop(open_sys, ["r"], ["yo"], name="lag", dt=1e-3, delay=0.0)
+    r = simulate(loop, {"r": 1.0}, 2.0)
+    expected = 2 / 3 * (1 - np.exp(-3 * r.t / 0.5))
+    np.testing.assert_allclose(r["yo"][0], expected, atol=1e-12)
+
+
+def test_superposition_and_shift(dobc_loop):
+    a = PiecewiseConstant.step(0.1, 1.0, 0.1, 5.0)
+    b = PiecewiseConstant.step(-0.2, 2.0, 0.1, 5.0)
+    both = PiecewiseConstant(0.1, a.values + b.values)
+    ra, rb, rab = (simulate(dobc_loop, {"dP_L": x}, 5.0, ("df",))["df"][0] for x in (a, b, both))
+    np.testing.assert_allclose(rab, ra + rb, atol=1e-12)  # linearity, round-off only
+    np.testing.assert_allclose(rb[1000:], -2 * ra[:-1000], atol=1e-12)  # time invariance: 1 s shift
+
+
+def test_step_input_hits_sample_exactly():
+    t = np.arange(2001) * 1e-3
+    s = step_input(t, [1.0, 2.0], 1.0)
+    assert s.shape == (2, 2001) and s[0, 999] == 0 and s[0, 1000] == 1 and s[1, -1] == 2
+
+
+@pytest.mark.parametrize("inputs,needle", [
+    ({"dP_x": 0.1}, "dP_x"),
+    ({"dP_L": np.zeros((2, 7))}, "shape=(2, 7)"),
+    ({"dP_L": np.full(1001, np.nan)}, "non-finite"),
+    ({"dP_L": np.zeros((2, 1001)), "dP_pv": np.zeros((3, 1001))}, "batch=3"),
+], ids=["unknown", "shape", "nan", "batch"])
+def test_bad_simulation_inputs(dobc_loop, inputs, needle):
+    with pytest.raises(SimulationError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        simulate(dobc_loop, inputs, 1.0)
+
+
+def test_unknown_output(dobc_loop):
+    with pytest.raises(SimulationError, match="outputs=\\['dF'\\]"):
+        simulate(dobc_loop, {}, 1.0, ("dF",))
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"period": 0.0, "values": [1.0]}, "period=0.0"),
+    ({"period": 0.1, "values": []}, "shape"),
+    ({"period": 0.1, "values": [np.inf]}, "finite"),
+], ids=["period0", "empty", "inf"])
+def test_bad_piecewise(kwargs, needle):
+    with pytest.raises(SimulationError, match=needle):
+        PiecewiseConstant(**kwargs)
