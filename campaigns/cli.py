@@ -1,54 +1,235 @@
-"""``wc-campaign``: run the paper's campaigns and write their outputs."""
+"""``wc-campaign``: run, list, show and validate campaigns; render a campaign's report.
+
+Examples
+--------
+::
+
+    wc-campaign list
+    wc-campaign run paper --out wc-out/paper
+    wc-campaign run stress --workers 2
+    wc-campaign run my_sweep.toml --dask --workers 8
+    wc-campaign run my_sweep.toml --scheduler tcp://10.0.0.5:8786 --resume
+    wc-campaign show stress > my_stress.toml
+    wc-campaign validate my_sweep.toml
+    wc-campaign report wc-out/stress
+
+Bad input (an unknown key, a wrong type, an impossible value, a missing file) prints one line
+``wc-campaign: error: FILE: key=value: what is wrong`` and exits with status 2.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
-import time
 from pathlib import Path
 
-from .outputs import now_iso, package_versions, spec_hash, write_json_atomic, write_table_outputs
-from .paper import PAPER_SETTINGS
-from .registry import PAPER_CAMPAIGNS, CampaignError, run_paper_campaign
+from .executors import ExecutorError
+from .registry import CampaignError, paper_table, shipped_campaigns
+from .spec import SpecError, resolve_spec, spec_to_dict, to_toml
+from .store import StoreError
 
-__all__ = ["main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "build_parser", "main"]
+
+EXIT_BAD_INPUT = 2
+"""Exit status for invalid specs, options, folders (argparse uses 2 as well)."""
+EXIT_FAILED = 1
+"""Exit status when a computation fails (finished chunks are kept)."""
+EXIT_INTERRUPTED = 130
+"""Exit status after Ctrl-C (finished chunks are kept)."""
+
+_DEBUG_ENV = "WC_CAMPAIGN_DEBUG"
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="wc-campaign", description=__doc__)
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    v = _non_negative_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wc-campaign``."""
+    p = argparse.ArgumentParser(prog="wc-campaign", description="Run the paper's and your own campaigns.",
+                                epilog="Shipped campaigns: " + ", ".join(shipped_campaigns()))
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a campaign")
-    run.add_argument("name", help=f"one of {', '.join(PAPER_CAMPAIGNS)}")
+
+    run = sub.add_parser("run", help="run a shipped campaign or a TOML file")
+    run.add_argument("campaign", help="shipped campaign name (see `list`) or path to a .toml file")
     run.add_argument("--out", type=Path, default=None, help="output folder (default wc-out/NAME)")
+    run.add_argument("--workers", type=_positive_int, default=None,
+                     help="parallel workers (default: CPU count; 1 runs in this process)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run on a Dask distributed scheduler, e.g. tcp://host:8786")
+    run.add_argument("--dask", action="store_true", help="start a Dask LocalCluster of --workers processes")
+    run.add_argument("--resume", action="store_true", help="keep finished chunks in --out and compute the rest")
+    run.add_argument("--force", action="store_true", help="discard an earlier run's chunks in --out")
+    run.add_argument("--seed", type=_non_negative_int, default=None, help="override the campaign seed")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
     sub.add_parser("list", help="list the shipped campaigns")
+
+    show = sub.add_parser("show", help="print the resolved spec (every default filled in)")
+    show.add_argument("campaign", help="shipped campaign name or path to a .toml file")
+    show.add_argument("--format", choices=("toml", "json"), default="toml")
+    show.add_argument("--seed", type=_non_negative_int, default=None, help="override the campaign seed")
+
+    val = sub.add_parser("validate", help="check a spec (and expand its grid) without running it")
+    val.add_argument("campaign", help="path to a .toml file or shipped campaign name")
+
+    rep = sub.add_parser("report", help="render DIR/report.html from a finished campaign folder")
+    rep.add_argument("folder", type=Path, help="campaign output folder")
     return p
 
 
-def _run(name: str, out: Path | None) -> int:
-    folder = out or Path("wc-out") / name
-    started = now_iso()
-    t0 = time.perf_counter()
-    result = run_paper_campaign(name, PAPER_SETTINGS, progress=lambda s: print(f"[{name}] {s} ...", flush=True))
-    write_table_outputs(folder, result.results, result.comparison, result.traces, result.extra)
-    settings = PAPER_SETTINGS.as_dict()
-    write_json_atomic({"campaign": name, "description": PAPER_CAMPAIGNS[name][0], "spec_hash": spec_hash(settings),
-                       "seed": PAPER_SETTINGS.noise_seed, "started": started, "finished": now_iso(),
-                       "versions": package_versions(), "parameters": settings}, folder / "manifest.json")
-    print(f"[{name}] wrote {folder} in {time.perf_counter() - t0:.1f} s")
+class _RichProgress:
+    """A rich progress bar on stderr: rows (or tables) done / total, elapsed and ETA."""
+
+    def __init__(self, label: str, unit: str) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self._progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                  TextColumn(unit), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                  console=Console(stderr=True), transient=False)
+        self._label = label
+        self._task = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._task is None:
+            self._progress.start()
+            self._task = self._progress.add_task(self._label, total=total, completed=done)
+        else:
+            self._progress.update(self._task, completed=done)
+
+    def close(self) -> None:
+        if self._task is not None:
+            self._progress.stop()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .runner import run_campaign
+
+    if args.resume and args.force:
+        raise StoreError("--resume and --force: choose one (continue the earlier run, or discard it)")
+    if args.scheduler and args.dask:
+        raise ExecutorError(f"scheduler={args.scheduler!r}: --scheduler and --dask: choose one")
+    spec = resolve_spec(args.campaign)
+    if args.seed is not None:
+        spec = spec.with_seed(args.seed)
+    out = args.out or Path("wc-out") / spec.name
+    unit = "tables" if spec.kind == "paper" else "rows"
+    progress = None if args.quiet else _RichProgress(spec.name, unit)
+    try:
+        summary = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
+                               resume=args.resume, force=args.force, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    resumed = f", {summary.skipped} chunks resumed" if summary.skipped else ""
+    print(f"{spec.name}: {summary.total} {unit} ({summary.computed} chunks computed{resumed}) "
+          f"in {summary.wall_s:.1f} s -> {out}")
+    return 0
+
+
+def _list() -> int:
+    campaigns = shipped_campaigns()
+    width = max(map(len, campaigns), default=0)
+    for name, desc in campaigns.items():
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    spec = resolve_spec(args.campaign)
+    if args.seed is not None:
+        spec = spec.with_seed(args.seed)
+    doc = spec_to_dict(spec)
+    if args.format == "json":
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"# resolved spec of {spec.origin or spec.name}: every default filled in\n")
+        print(to_toml(doc), end="")
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    spec = resolve_spec(args.campaign)
+    origin = spec.origin or args.campaign
+    if spec.kind == "paper":
+        for t in spec.tables:
+            try:
+                paper_table(t)
+            except CampaignError as exc:
+                raise SpecError(str(exc), key="campaign.tables", value=t, file=origin) from None
+        print(f"{origin}: ok: kind=paper, tables {', '.join(spec.tables)}")
+        return 0
+    from .scenarios import plan
+
+    try:
+        p = plan(spec)
+    except SpecError as exc:
+        raise exc.in_file(origin) from None
+    n_ctrl = len(spec.controllers)
+    print(f"{origin}: ok: kind={spec.kind}, {p.n_scenarios} scenarios x {n_ctrl} controllers = {p.n_rows} rows "
+          f"in {len(p.chunks)} chunks")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    try:
+        from reports import render_report
+    except ImportError as exc:
+        raise CampaignError(f"reports={exc.name!r}: reports.render_report is not available ({exc})") from None
+    path = render_report(args.folder)
+    print(path)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    """Entry point of ``wc-campaign``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    commands = {"run": _run, "list": lambda a: _list(), "show": _show, "validate": _validate, "report": _report}
     try:
-        if args.command == "list":
-            for name, (desc, _) in PAPER_CAMPAIGNS.items():
-                print(f"{name:10s} {desc}")
-            return 0
-        return _run(args.name, args.out)
-    except (CampaignError, ValueError, OSError) as exc:
-        print(f"wc-campaign: error: {exc}", file=sys.stderr)
-        return 2
+        return commands[args.command](args)
+    except KeyboardInterrupt:
+        print("wc-campaign: interrupted; finished chunks are kept (rerun with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (ValueError, OSError) as exc:
+        # SpecError, StoreError, ExecutorError, CampaignError and the packages' typed errors all
+        # subclass ValueError: bad input, one line, no traceback.
+        if os.environ.get(_DEBUG_ENV):
+            raise
+        print(f"wc-campaign: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if os.environ.get(_DEBUG_ENV):
+            raise
+        print(f"wc-campaign: error: {type(exc).__name__}: {_one_line(exc)} (finished chunks are kept; "
+              f"rerun with --resume; {_DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import json
 import os
 import platform
 import tempfile
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -15,8 +15,16 @@ import pandas as pd
 
 from .reference import COMPARISON_COLUMNS
 
-__all__ = ["write_csv_atomic", "write_json_atomic", "write_table_outputs", "package_versions", "sort_results", "now_iso",
-           "spec_hash", "RESULT_KEY_COLUMNS"]
+__all__ = [
+    "RESULT_KEY_COLUMNS",
+    "now_iso",
+    "package_versions",
+    "sort_results",
+    "spec_hash",
+    "write_csv_atomic",
+    "write_json_atomic",
+    "write_table_outputs",
+]
 
 RESULT_KEY_COLUMNS = ["campaign", "case", "scenario", "controller"]
 _VERSIONED = ("wc-dobc", "numpy", "scipy", "control", "cvxpy", "clarabel", "pandas", "dask", "hypothesis")
@@ -28,6 +36,22 @@ def _atomic(path: Path, write) -> None:
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _atomic_bytes(data: bytes, path: Path) -> None:
+    """Write bytes by write-then-rename (fsync before the rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -83,4 +107,4 @@ def write_table_outputs(folder: Path, results: list[dict], comparison: list[dict
 
 
 def now_iso() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")

@@ -77,6 +77,18 @@ class PaperSettings:
     lab_integral_peak : float
         The lab disturbance is scaled so that the integral loop's peak equals this [Hz]
         (the rig's input units are unknown; only ratios are compared).
+    pv_forecast, load_forecast : float
+        Forecasts P_f [p.u.] implied by Table 3's printed steps (0.165, 0.333).
+    wc_t0, wc_horizon, wc_tau : float
+        Worst-case period grid [s]: ΔP piecewise constant on τ = 0.1 s from 1 s to 20 s.
+    pv_ramp : float
+        PV ramp limit of the ``ramp`` sets [p.u./s]: 10 % of the PV forecast per second,
+        the order of cloud-edge irradiance ramps (~100 W/m²/s on a 1000 W/m² array).
+    tv_swings : float
+        Total-variation budget of the ``tv`` sets, in full swings (P_max − P_min) per channel.
+    budget_load_max : float
+        Upper per-period load bound of the ``budget`` sets, in multiples of the forecast
+        (PV may go anywhere in [0, ζᵘ·P_f]); wider than the budget so that it binds.
     """
 
     lfc: LFCParameters = APPENDIX_A_LFC
@@ -105,6 +117,14 @@ class PaperSettings:
     lab_dt: float = 1e-4
     lab_horizon: float = 10.0
     lab_integral_peak: float = 2.4
+    pv_forecast: float = 0.165
+    load_forecast: float = 0.333
+    wc_t0: float = 1.0
+    wc_horizon: float = 20.0
+    wc_tau: float = 0.1
+    pv_ramp: float = 0.0165
+    tv_swings: float = 1.0
+    budget_load_max: float = 2.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -112,10 +132,12 @@ class PaperSettings:
             if isinstance(v, float) and not math.isfinite(v):
                 raise ValueError(f"PaperSettings: {f.name}={v!r} must be finite")
         for name in ("dt", "lfc_horizon", "avr_horizon", "noise_sample_time", "lab_dt", "lab_horizon",
-                     "settling_band", "lab_integral_peak", "K_i", "q_lambda", "avr_q_lambda", "lab_q_lambda"):
+                     "settling_band", "lab_integral_peak", "K_i", "q_lambda", "avr_q_lambda", "lab_q_lambda",
+                     "pv_forecast", "load_forecast", "wc_horizon", "wc_tau", "pv_ramp", "tv_swings",
+                     "budget_load_max"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} must be > 0")
-        for name in ("delay", "avr_delay", "noise_power", "t_step"):
+        for name in ("delay", "avr_delay", "noise_power", "t_step", "wc_t0"):
             if getattr(self, name) < 0:
                 raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} must be >= 0")
 

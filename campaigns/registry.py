@@ -1,36 +1,101 @@
-"""The shipped paper campaigns and what each one runs."""
+"""The shipped campaigns (``campaigns/specs/*.toml``) and the paper's table functions."""
 
 from __future__ import annotations
 
-from typing import Callable
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import import_module
 
-from . import paper
 from .paper import PaperSettings, TableOutput
+from .spec import PAPER_TABLE_NAMES, resolve_spec, shipped_specs
 
-__all__ = ["PAPER_CAMPAIGNS", "run_paper_campaign", "CampaignError"]
+__all__ = [
+    "PAPER_TABLES",
+    "CampaignError",
+    "PaperTask",
+    "paper_table",
+    "run_paper_campaign",
+    "run_paper_table",
+    "shipped_campaigns",
+]
 
 
 class CampaignError(ValueError):
-    """A campaign name or setting is invalid."""
+    """A campaign name or table is invalid or unavailable (``name=value: what``)."""
 
 
-PAPER_CAMPAIGNS: dict[str, tuple[str, tuple[Callable[[PaperSettings], TableOutput], ...]]] = {
-    "table1": ("Table 1: gain, phase and cut-off of Q(s)=1/(λs+1)⁴", (paper.table1,)),
-    "table2": ("Table 2: AVR step responses of the literature PID sets and DOBC (Cases A, B)", (paper.table2,)),
-    "table4": ("Table 4: LFC Integral vs DOBC, worst step (B), delay (C), load noise (D)", (paper.table4,)),
-    "lab": ("Laboratory case: identified plant, Integral vs DOBC peak ratio and recovery", (paper.lab,)),
+PAPER_TABLES: dict[str, str] = {
+    "table1": "campaigns.paper:table1",
+    "table2": "campaigns.paper:table2",
+    "table3": "campaigns.table3:table3",
+    "table4": "campaigns.paper:table4",
+    "lab": "campaigns.paper:lab",
 }
-PAPER_CAMPAIGNS["paper"] = ("Every table of the paper and the lab case",
-                            tuple(f for _, fs in list(PAPER_CAMPAIGNS.values()) for f in fs))
+"""Table name → ``module:function`` taking PaperSettings and returning TableOutput (imported lazily)."""
+
+assert tuple(PAPER_TABLES) == PAPER_TABLE_NAMES
 
 
-def run_paper_campaign(name: str, settings: PaperSettings, progress: Callable[[str], None] | None = None) -> TableOutput:
-    """Run one shipped campaign's table functions and merge their outputs."""
-    if name not in PAPER_CAMPAIGNS:
-        raise CampaignError(f"campaign={name!r} is not one of {sorted(PAPER_CAMPAIGNS)}")
+def paper_table(name: str) -> Callable[[PaperSettings], TableOutput]:
+    """The table function of ``name`` (imported on first use)."""
+    if name not in PAPER_TABLES:
+        raise CampaignError(f"table={name!r}: not one of {', '.join(PAPER_TABLES)}")
+    module, func = PAPER_TABLES[name].split(":")
+    try:
+        return getattr(import_module(module), func)
+    except (ImportError, AttributeError) as exc:
+        raise CampaignError(f"table={name!r}: {PAPER_TABLES[name]} is not available ({exc})") from None
+
+
+@dataclass(frozen=True, slots=True)
+class PaperTask:
+    """One paper table to compute: the executor's unit of work for ``kind = "paper"``."""
+
+    table: str
+    settings: PaperSettings
+
+    @property
+    def id(self) -> str:
+        return self.table
+
+
+def run_paper_table(task: PaperTask) -> tuple[str, TableOutput]:
+    """Compute one paper table (runs on a worker)."""
+    return task.table, paper_table(task.table)(task.settings)
+
+
+def shipped_campaigns() -> dict[str, str]:
+    """Shipped campaign name → one-line description (read without running anything)."""
+    out = {}
+    for name, path in shipped_specs().items():
+        try:
+            desc = tomllib.loads(path.read_text(encoding="utf-8")).get("campaign", {}).get("description", "")
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            desc = f"(unreadable: {exc})"
+        out[name] = " ".join(str(desc).split())
+    return out
+
+
+def run_paper_campaign(name: str, settings: PaperSettings | None = None,
+                       progress: Callable[[str], None] | None = None) -> TableOutput:
+    """Run a shipped paper campaign's tables in this process and merge their outputs.
+
+    Parameters
+    ----------
+    name : str
+        A shipped campaign of ``kind = "paper"`` (``table1`` … ``table4``, ``lab``, ``paper``).
+    settings : PaperSettings, optional
+        Overrides the spec's settings.
+    progress : callable, optional
+        Called with each table name before it runs.
+    """
+    spec = resolve_spec(name)
+    if spec.kind != "paper":
+        raise CampaignError(f"campaign={name!r}: kind={spec.kind!r}, not a paper campaign")
     out = TableOutput()
-    for fn in PAPER_CAMPAIGNS[name][1]:
+    for table in spec.tables:
         if progress:
-            progress(fn.__name__)
-        out.extend(fn(settings))
+            progress(table)
+        out.extend(paper_table(table)(settings or spec.settings))
     return out

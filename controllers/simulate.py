@@ -124,14 +124,14 @@ at dt = 1 ms) take the constant-input path, whose cost per sample is p·(n + m) 
 @dataclass(frozen=True, slots=True, eq=False)
 class _Lifted:
     obs: np.ndarray      # (L·p, n)   C A^k
-    toe: np.ndarray      # (L·p, L·m) block-Toeplitz of Markov parameters
+    toe: np.ndarray | None  # (L·p, L·m) block-Toeplitz of Markov parameters
     steps: np.ndarray    # (L·p, m)   D + C Σ_{i<k} A^i B (response to a constant input)
     a_l: np.ndarray      # (n, n)     A^L
-    reach: np.ndarray    # (n, L·m)   [A^{L-1}B … B]
+    reach: np.ndarray | None  # (n, L·m) [A^{L-1}B … B]
     reach_sum: np.ndarray  # (n, m)   Σ_{i<L} A^i B
 
 
-def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: int) -> _Lifted:
+def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: int, toeplitz: bool) -> _Lifted:
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     powers_b = np.empty((length, n, m))  # A^k B
     obs = np.empty((length, p, n))
@@ -141,27 +141,29 @@ def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: in
         powers_b[k] = ak @ B
         ak = A @ ak
     markov = np.concatenate([D[None], np.einsum("pn,knm->kpm", C, powers_b[:-1])], axis=0)
-    toe = np.zeros((length, p, length, m))
-    for i in range(length):
-        toe[i, :, : i + 1, :] = markov[i::-1].transpose(1, 0, 2)
     steps = np.cumsum(markov, axis=0)
-    reach = powers_b[::-1].transpose(1, 0, 2).reshape(n, length * m)
-    return _Lifted(obs.reshape(length * p, n), toe.reshape(length * p, length * m),
-                   steps.reshape(length * p, m), ak, reach, powers_b.sum(axis=0))
+    toe = reach = None
+    if toeplitz:  # only per-sample inputs need the (L·p × L·m) Toeplitz block
+        toe = np.zeros((length, p, length, m))
+        for i in range(length):
+            toe[i, :, : i + 1, :] = markov[i::-1].transpose(1, 0, 2)
+        toe = toe.reshape(length * p, length * m)
+        reach = powers_b[::-1].transpose(1, 0, 2).reshape(n, length * m)
+    return _Lifted(obs.reshape(length * p, n), toe, steps.reshape(length * p, m), ak, reach, powers_b.sum(axis=0))
 
 
 _LIFT_CACHE: dict[tuple, _Lifted] = {}
 
 
-def _lifted_for(loop: ClosedLoop, rows: tuple[int, ...], length: int) -> _Lifted:
-    key = (id(loop.system), rows, length)
+def _lifted_for(loop: ClosedLoop, rows: tuple[int, ...], length: int, toeplitz: bool) -> _Lifted:
+    key = (id(loop.system), rows, length, toeplitz)
     if key not in _LIFT_CACHE:
         if len(_LIFT_CACHE) > 64:
             _LIFT_CACHE.clear()
         sys = loop.system
         _LIFT_CACHE[key] = _lift(np.asarray(sys.A, float), np.asarray(sys.B, float),
                                  np.asarray(sys.C, float)[list(rows)], np.asarray(sys.D, float)[list(rows)],
-                                 length)
+                                 length, toeplitz)
     return _LIFT_CACHE[key]
 
 
@@ -247,7 +249,7 @@ def _run(loop: ClosedLoop, arrays: dict, outs: tuple, batch: int, n_samples: int
     """Return outputs as an array (n_samples, p, batch); batch-last keeps every store contiguous."""
     rows = tuple(loop.outputs.index(o) for o in outs)
     length = min(_BLOCK, n_samples)
-    lift = _lifted_for(loop, rows, length)
+    lift = _lifted_for(loop, rows, length, True)
     n_blocks = -(-n_samples // length)
     m, p = len(loop.inputs), len(rows)
     w = np.zeros((n_blocks * length, m, batch))
@@ -264,17 +266,27 @@ def _run(loop: ClosedLoop, arrays: dict, outs: tuple, batch: int, n_samples: int
     return y.reshape(n_blocks * length, p, batch)[:n_samples]
 
 
+def _divisor_at_most(n: int, cap: int) -> int:
+    return max(d for d in range(1, min(n, cap) + 1) if n % d == 0)
+
+
 def _run_blocks(loop: ClosedLoop, blocks: dict, outs: tuple, batch: int, n_samples: int,
-                length: int) -> np.ndarray:
-    """Constant-per-block inputs: blocks[k] has shape (1 or batch, n_periods)."""
+                period: int) -> np.ndarray:
+    """Constant-per-period inputs: blocks[k] has shape (1 or batch, n_periods).
+
+    A block is a divisor of the period (at most :data:`_BLOCK` samples), so long periods
+    do not make long lifted matrices.
+    """
     rows = tuple(loop.outputs.index(o) for o in outs)
-    lift = _lifted_for(loop, rows, length)
+    length = _divisor_at_most(period, _BLOCK)
+    per = period // length
+    lift = _lifted_for(loop, rows, length, False)
     n_blocks = -(-n_samples // length)
     m, p = len(loop.inputs), len(rows)
     wb = np.empty((n_blocks, m, batch))
     for i, k in enumerate(loop.inputs):
         v = blocks[k]
-        idx = np.minimum(np.arange(n_blocks), v.shape[1] - 1)
+        idx = np.minimum(np.arange(n_blocks) // per, v.shape[1] - 1)
         wb[:, i, :] = v[:, idx].T
     y = np.empty((n_blocks, length * p, batch))
     x = np.zeros((lift.a_l.shape[0], batch))

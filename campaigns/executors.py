@@ -1,0 +1,251 @@
+"""Executors: where chunks run. In process, local worker processes, or Dask distributed.
+
+All three take the same tasks and return the same results: a chunk's rows depend only on the
+chunk (see :mod:`campaigns.scenarios`), so the executor only changes how fast and where.
+Workers run single-threaded BLAS (parallelism is across workers, as Dask's nanny does it),
+so a chunk is computed with the same kernels whichever pool runs it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+import uuid
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing.connection import wait as wait_for
+from typing import TypeVar
+
+__all__ = [
+    "BLAS_THREAD_VARIABLES",
+    "DaskExecutor",
+    "Executor",
+    "ExecutorError",
+    "InProcessExecutor",
+    "ProcessExecutor",
+    "make_executor",
+]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 for worker processes (read by BLAS when it loads, i.e. before numpy is imported)."""
+
+
+class ExecutorError(ValueError):
+    """An executor option is invalid or the scheduler cannot be reached (``name=value: what``)."""
+
+
+class Executor:
+    """Runs ``fn`` over tasks and yields results as they finish (in any order).
+
+    Attributes
+    ----------
+    name : str
+        ``"inprocess"``, ``"processes"`` or ``"dask"``.
+    workers : int
+        Parallel workers.
+    """
+
+    name = "executor"
+    workers = 1
+
+    def map_unordered(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        raise NotImplementedError
+
+    def describe(self) -> dict:
+        """Provenance for the manifest."""
+        return {"executor": self.name, "workers": self.workers}
+
+    def close(self) -> None:
+        """Release workers (idempotent)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class InProcessExecutor(Executor):
+    """Runs every task in this process, one after the other (``--workers 1``)."""
+
+    name = "inprocess"
+
+    def map_unordered(self, fn, tasks):
+        for task in tasks:
+            yield fn(task)
+
+
+def _exit_with_parent() -> None:
+    """Worker initializer: exit as soon as the process that started the pool dies.
+
+    A killed runner (even SIGKILL) would otherwise leave its idle workers behind forever:
+    they block on the task queue, whose write end they hold themselves. The parent sentinel
+    (a pipe end that reaches EOF when the parent dies) is watched by a daemon thread.
+    """
+    parent = multiprocessing.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def watch() -> None:
+        wait_for([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _single_threaded_blas() -> None:
+    for var in BLAS_THREAD_VARIABLES:
+        os.environ[var] = "1"
+
+
+class ProcessExecutor(Executor):
+    """Local worker processes (:class:`concurrent.futures.ProcessPoolExecutor`).
+
+    Workers are forked from a forkserver that has imported the scenario code once, so a
+    worker starts in milliseconds, and forking never happens from this (threaded) process.
+
+    Parameters
+    ----------
+    workers : int
+        Number of processes (>= 1).
+    """
+
+    name = "processes"
+
+    def __init__(self, workers: int) -> None:
+        if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+            raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
+        self.workers = workers
+        # The forkserver inherits this environment when it starts (on the first task).
+        _single_threaded_blas()
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["campaigns.scenarios"])
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
+
+    def map_unordered(self, fn, tasks):
+        # At most 2 tasks per worker in flight: results stream back, memory stays flat, and a
+        # Ctrl-C leaves little queued work to cancel.
+        pending = set()
+        it = iter(tasks)
+        try:
+            for task in it:
+                pending.add(self._pool.submit(fn, task))
+                if len(pending) >= 2 * self.workers:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        yield fut.result()
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor(Executor):
+    """Dask distributed: an existing scheduler (``address``) or a LocalCluster of ``workers``.
+
+    A LocalCluster runs ``workers`` processes with one thread each. Tasks of a worker that dies
+    are rescheduled by Dask on the others (up to ``distributed.scheduler.allowed-failures``
+    times), so a lost worker costs time, not rows. Workers of a remote cluster must be able
+    to import this project.
+
+    Parameters
+    ----------
+    address : str or None
+        Scheduler address, e.g. ``tcp://10.0.0.5:8786``; None starts a LocalCluster.
+    workers : int
+        LocalCluster size (ignored with ``address``).
+    timeout : float
+        Seconds to wait for the scheduler at ``address``.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int = 2, timeout: float = 10.0) -> None:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
+            raise ExecutorError(f"dask={exc.name!r}: not installed; pip install 'dask[distributed]'") from None
+        self._cluster = None
+        self.address = address
+        try:
+            if address:
+                self._client = Client(address, timeout=f"{timeout}s")
+            else:
+                if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+                    raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None)
+                self._client = Client(self._cluster)
+        except (OSError, TimeoutError) as exc:
+            self.close()
+            raise ExecutorError(f"scheduler={address!r}: cannot connect ({exc})") from None
+        self.workers = len(self._client.scheduler_info().get("workers", {})) or workers
+
+    @property
+    def client(self):
+        return self._client
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "workers": self.workers,
+                "scheduler": self.address or "LocalCluster"}
+
+    def map_unordered(self, fn, tasks):
+        from distributed import as_completed
+
+        run = uuid.uuid4().hex[:8]
+        futures = [self._client.submit(fn, t, key=f"wc-{run}-{getattr(t, 'id', i)}", pure=False)
+                   for i, t in enumerate(tasks)]
+        try:
+            for _, result in as_completed(futures, with_results=True):
+                yield result
+        finally:
+            for f in futures:
+                f.cancel()
+
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None, dask: bool = False,
+                  n_tasks: int | None = None, timeout: float = 10.0) -> Executor:
+    """The executor of the CLI options.
+
+    Parameters
+    ----------
+    workers : int or None
+        ``--workers``; default: the number of CPUs.
+    scheduler : str or None
+        ``--scheduler ADDRESS``: Dask distributed at that address.
+    dask : bool
+        ``--dask``: a Dask LocalCluster of ``workers`` processes.
+    n_tasks : int or None
+        Number of tasks; local processes are not started for fewer than two.
+    timeout : float
+        Seconds to wait for ``scheduler``.
+    """
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
+    n = workers or os.cpu_count() or 1
+    if scheduler:
+        return DaskExecutor(address=scheduler, timeout=timeout)
+    if dask:
+        return DaskExecutor(workers=n)
+    if n == 1 or (n_tasks is not None and n_tasks < 2):
+        return InProcessExecutor()
+    return ProcessExecutor(min(n, n_tasks) if n_tasks else n)

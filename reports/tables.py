@@ -1,0 +1,485 @@
+"""Report tables: pandas frames turned into plain cell models for Jinja.
+
+Nothing here produces HTML.  A :class:`Table` holds text cells plus CSS
+class names from a fixed vocabulary; the template escapes every text, so a
+scenario named ``<script>`` shows as text.  (``DataFrame.to_html`` would
+need ``escape=False`` for the highlighting and is not used for that reason.)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .campaign import METRIC_COLUMNS, WORSTCASE_SETS, natural_key
+
+__all__ = [
+    "Cell",
+    "Row",
+    "Table",
+    "format_value",
+    "verdict_class",
+    "frame_table",
+    "mapping_table",
+    "comparison_table",
+    "verdict_summary_table",
+    "table3_table",
+    "controller_summary_tables",
+    "benchmarks_table",
+    "summary_columns",
+    "MISSING",
+]
+
+#: Text shown for an empty, NaN or missing value.
+MISSING = "—"
+
+# The only CSS classes a data value can select; anything else maps to "".
+_VERDICTS = {"match": "match", "mismatch": "mismatch", "unavailable": "unavailable"}
+# Relative excess of a certified bound over the attained peak that is shown:
+# below it the two agree to the printed digits and the bound adds nothing.
+_BOUND_RTOL = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class Cell:
+    """One table cell.
+
+    Attributes
+    ----------
+    text : str
+        Cell text (escaped by the template).
+    cls : str
+        CSS class from the report's own vocabulary, never from data.
+    colspan, rowspan : int
+        HTML spans, for grouped headers.
+    title : str
+        Tooltip text (escaped by the template).
+    numeric : bool
+        Right-align the cell.
+    """
+
+    text: str
+    cls: str = ""
+    colspan: int = 1
+    rowspan: int = 1
+    title: str = ""
+    numeric: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """One body row: cells and a row CSS class (e.g. ``"mismatch"``)."""
+
+    cells: tuple[Cell, ...]
+    cls: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Table:
+    """A rendered-ready table.
+
+    Attributes
+    ----------
+    caption : str
+        Caption text.
+    header : tuple of tuple of Cell
+        Header rows (``<thead>``); several rows for grouped columns.
+    rows : tuple of Row
+        Body rows (``<tbody>``).
+    css : str
+        Extra class of the ``<table>`` element.
+    note : str
+        Text shown under the table, e.g. that rows were cut.
+    """
+
+    caption: str
+    header: tuple[tuple[Cell, ...], ...]
+    rows: tuple[Row, ...]
+    css: str = ""
+    note: str = ""
+
+
+def _is_missing(value: Any) -> bool:
+    if value is None or value is pd.NA or value is pd.NaT:
+        return True
+    if isinstance(value, float) and math.isnan(value):
+        return True
+    return isinstance(value, str) and value.strip() == ""
+
+
+def _as_float(value: Any) -> float | None:
+    """Float value of a number or numeric string, ``None`` otherwise."""
+    if _is_missing(value) or isinstance(value, bool):
+        return None
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(out) else out
+
+
+def format_value(value: Any, digits: int = 4) -> str:
+    """Format a table value compactly and deterministically.
+
+    Parameters
+    ----------
+    value : Any
+        Number, string, bool or missing value.
+    digits : int, optional
+        Significant digits for floats.
+
+    Returns
+    -------
+    str
+        ``MISSING`` for empty/NaN, ``yes``/``no`` for booleans, ``%g``-style
+        numbers, ``∞`` for infinities, and other values as ``str``.
+    """
+    if _is_missing(value):
+        return MISSING
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        if math.isinf(value):
+            return "∞" if value > 0 else "−∞"
+        return f"{float(value):.{digits}g}"
+    return str(value)
+
+
+def verdict_class(verdict: Any) -> str:
+    """CSS class for a verdict string (``match``/``mismatch``/``unavailable``).
+
+    Parameters
+    ----------
+    verdict : Any
+        Verdict value from ``paper_comparison.csv``.
+
+    Returns
+    -------
+    str
+        One of the known classes, or ``""`` for anything else.
+    """
+    return _VERDICTS.get(str(verdict).strip().lower(), "")
+
+
+def _header(*labels: str) -> tuple[tuple[Cell, ...], ...]:
+    return (tuple(Cell(label) for label in labels),)
+
+
+def _numeric_cell(value: Any, digits: int = 4) -> Cell:
+    return Cell(format_value(value, digits), numeric=_as_float(value) is not None)
+
+
+def frame_table(
+    frame: pd.DataFrame,
+    caption: str,
+    *,
+    columns: Iterable[str] | None = None,
+    row_classes: Iterable[str] | None = None,
+    max_rows: int | None = None,
+) -> Table:
+    """Turn a DataFrame into a :class:`Table`, one row per frame row.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        Data to show.
+    caption : str
+        Table caption.
+    columns : iterable of str, optional
+        Columns to show, in order; all columns by default.
+    row_classes : iterable of str, optional
+        CSS class per row (same length as ``frame``).
+    max_rows : int, optional
+        Show at most this many rows and say how many were left out.
+
+    Returns
+    -------
+    Table
+    """
+    cols = list(frame.columns if columns is None else columns)
+    classes = list(row_classes) if row_classes is not None else [""] * len(frame)
+    shown = frame if max_rows is None else frame.iloc[:max_rows]
+    rows = tuple(
+        Row(tuple(_numeric_cell(v) for v in values), cls)
+        for values, cls in zip(shown[cols].itertuples(index=False, name=None), classes[: len(shown)], strict=True)
+    )
+    note = ""
+    if len(shown) < len(frame):
+        note = f"Showing the first {len(shown)} of {len(frame)} rows."
+    return Table(caption, _header(*map(str, cols)), rows, note=note)
+
+
+def _flatten(mapping: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    items: list[tuple[str, Any]] = []
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            items.extend(_flatten(value, f"{name}."))
+        elif isinstance(value, (list, tuple, Mapping)):
+            items.append((name, json.dumps(value, sort_keys=True, default=str)))
+        else:
+            items.append((name, value))
+    return items
+
+
+def mapping_table(mapping: Mapping[str, Any], caption: str, key_label: str = "name") -> Table:
+    """Two-column table of a (possibly nested) mapping, nested keys dotted.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        E.g. the manifest's ``versions`` or ``parameters``.
+    caption : str
+        Table caption.
+    key_label : str, optional
+        Header of the key column.
+
+    Returns
+    -------
+    Table
+    """
+    rows = tuple(Row((Cell(name), _numeric_cell(value, 8))) for name, value in _flatten(mapping))
+    return Table(caption, _header(key_label, "value"), rows, css="kv")
+
+
+def _delta(paper: Any, reproduced: Any) -> str:
+    p, r = _as_float(paper), _as_float(reproduced)
+    return MISSING if p is None or r is None else f"{r - p:+.3g}"
+
+
+def comparison_table(rows: pd.DataFrame, caption: str) -> Table:
+    """Paper value beside the reproduction, with delta, verdict and reason.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Rows of ``paper_comparison.csv`` (one paper table/case).
+    caption : str
+        Table caption.
+
+    Returns
+    -------
+    Table
+        Rows classed by verdict so mismatches stand out; the reason is shown
+        for every row that has one, never hidden.
+    """
+    body = []
+    for rec in rows.to_dict("records"):
+        cls = verdict_class(rec["verdict"])
+        cells = (
+            Cell(str(rec["row"])),
+            Cell(str(rec["metric"])),
+            Cell(str(rec["unit"]) or MISSING),
+            _numeric_cell(rec["paper"]),
+            _numeric_cell(rec["reproduced"]),
+            Cell(_delta(rec["paper"], rec["reproduced"]), numeric=True),
+            _numeric_cell(rec["rel_err"], 3),
+            _numeric_cell(rec["tolerance"], 3),
+            Cell(str(rec["verdict"]) or MISSING, cls=f"verdict {cls}".strip()),
+            Cell(str(rec["reason"])),
+        )
+        body.append(Row(cells, cls))
+    header = _header("row", "metric", "unit", "paper", "reproduced", "Δ (repr. − paper)",
+                     "rel. err", "tolerance", "verdict", "reason")
+    return Table(caption, header, tuple(body), css="comparison")
+
+
+def verdict_summary_table(paper: pd.DataFrame, table_names: Mapping[str, str]) -> Table:
+    """Count of match / mismatch / unavailable per paper table.
+
+    Parameters
+    ----------
+    paper : pandas.DataFrame
+        ``paper_comparison.csv``.
+    table_names : Mapping of str to str
+        Display name per ``table`` key, in display order.
+
+    Returns
+    -------
+    Table
+    """
+    verdicts = paper["verdict"].map(lambda v: verdict_class(v) or "other")
+    kinds = [k for k in ("match", "mismatch", "unavailable", "other") if (verdicts == k).any()]
+    body = []
+    for key, name in table_names.items():
+        sel = verdicts[paper["table"] == key]
+        counts = [int((sel == k).sum()) for k in kinds]
+        cells = [Cell(name)] + [
+            Cell(str(c), cls=k if c and k != "match" else "", numeric=True) for c, k in zip(counts, kinds, strict=True)
+        ]
+        body.append(Row(tuple(cells)))
+    return Table("Verdicts per table", _header("table", *kinds), tuple(body), css="summary")
+
+
+def _first(frame: pd.DataFrame, column: str) -> Any:
+    return frame[column].iloc[0] if len(frame) else None
+
+
+def _worstcase_cell(part: pd.DataFrame) -> Cell:
+    if part.empty:
+        return Cell(MISSING)
+    rec = part.loc[part["peak_hz"].astype(float).fillna(-np.inf).idxmax()]
+    text = format_value(rec["peak_hz"])
+    peak, bound = _as_float(rec["peak_hz"]), _as_float(rec["bound_hz"])
+    if peak is not None and bound is not None and bound > peak * (1 + _BOUND_RTOL):
+        text += f" (≤ {format_value(bound)})"
+    title = (f"method: {rec['method']}; t_peak = {format_value(rec['t_peak_s'])} s; "
+             f"solve {format_value(rec['solve_s'], 3)} s")
+    return Cell(text, title=title, numeric=True)
+
+
+def _sets(worstcase: pd.DataFrame) -> list[str]:
+    present = set(worstcase["set"])
+    return [s for s in WORSTCASE_SETS if s in present] + sorted(present.difference(WORSTCASE_SETS))
+
+
+def table3_table(paper: pd.DataFrame | None, worstcase: pd.DataFrame | None) -> Table | None:
+    """Table 3 with one row per test: paper step, reproduction, worst cases.
+
+    Parameters
+    ----------
+    paper : pandas.DataFrame or None
+        ``paper_comparison.csv``; its ``table == "3"`` rows give the printed
+        steps (``dP_pv``, ``dP_load``) and Δf_max with verdicts.
+    worstcase : pandas.DataFrame or None
+        ``worstcase.csv``; one column group per controller, one column per
+        disturbance set (step, box, ramp, tv, budget).
+
+    Returns
+    -------
+    Table or None
+        ``None`` if neither source has a test.  The body has exactly one row
+        per test, in natural order (test1 ... test16).
+    """
+    t3 = paper[paper["table"] == "3"] if paper is not None else paper
+    t3 = t3 if t3 is not None and not t3.empty else None
+    wc = worstcase if worstcase is not None and not worstcase.empty else None
+    tests = set(t3["row"]) if t3 is not None else set()
+    tests |= set(wc["test"]) if wc is not None else set()
+    if not tests:
+        return None
+    steps = [m for m in ("dP_pv", "dP_load") if t3 is not None and (t3["metric"] == m).any()]
+    has_paper = t3 is not None and (t3["metric"] == "df_max").any()
+    controllers = list(dict.fromkeys(wc["controller"])) if wc is not None else []
+    sets = _sets(wc) if wc is not None else []
+
+    top = [Cell("test", rowspan=2)]
+    sub: list[Cell] = []
+    labels = {"dP_pv": "ΔP_PV [p.u.]", "dP_load": "ΔP_L [p.u.]"}
+    top += [Cell(labels[m], rowspan=2) for m in steps]
+    if has_paper:
+        # The reason sits right after the verdict, not at the far end of a
+        # wide table, so a mismatch and its explanation are seen together.
+        top.append(Cell("step Δf_max [Hz], paper vs. reproduced", colspan=5))
+        sub += [Cell("paper"), Cell("reproduced"), Cell("Δ"), Cell("verdict"), Cell("reason")]
+    for controller in controllers:
+        top.append(Cell(f"{controller}: peak |Δf| [Hz] per set", colspan=len(sets)))
+        sub += [Cell(s) for s in sets]
+
+    body = []
+    for test in sorted(tests, key=natural_key):
+        cells, cls = [Cell(test)], ""
+        rows = t3[t3["row"] == test] if t3 is not None else None
+        for m in steps:
+            cells.append(_numeric_cell(_first(rows[rows["metric"] == m], "paper")))
+        if has_paper:
+            rec = rows[rows["metric"] == "df_max"]
+            p, r, v = (_first(rec, c) for c in ("paper", "reproduced", "verdict"))
+            cls = verdict_class(v) if v is not None else "unavailable"
+            cells += [_numeric_cell(p), _numeric_cell(r), Cell(_delta(p, r), numeric=True),
+                      Cell(MISSING if v is None else str(v), cls=f"verdict {cls}".strip()),
+                      Cell(str(_first(rec, "reason") or ""))]
+        for controller in controllers:
+            mine = wc[(wc["test"] == test) & (wc["controller"] == controller)]
+            cells += [_worstcase_cell(mine[mine["set"] == s]) for s in sets]
+        body.append(Row(tuple(cells), cls))
+    header = (tuple(top), tuple(sub)) if sub else (tuple(top),)
+    caption = "Table 3: peak |Δf| per test — paper step, reproduced step and exact worst case per disturbance set"
+    return Table(caption, header, tuple(body), css="table3")
+
+
+def _unstable(value: Any) -> bool:
+    if _is_missing(value):
+        return False
+    if isinstance(value, str):
+        return value.strip().lower() in ("false", "0", "no")
+    return not bool(value)
+
+
+def _worst_first(rows: pd.DataFrame) -> pd.DataFrame:
+    """Unstable scenarios first (they are the worst), then df_max descending."""
+    unstable = rows["stable"].map(_unstable) if "stable" in rows else pd.Series(False, index=rows.index)
+    peak = pd.to_numeric(rows["df_max"], errors="coerce") if "df_max" in rows else pd.Series(np.nan, index=rows.index)
+    order = pd.DataFrame({"u": ~unstable, "nan": peak.isna(), "peak": -peak.fillna(0.0)}, index=rows.index)
+    # A stable sort keeps the file's order among ties, so output is deterministic.
+    return rows.loc[order.sort_values(["u", "nan", "peak"], kind="mergesort").index]
+
+
+def summary_columns(results: pd.DataFrame) -> list[str]:
+    """Columns of a per-controller summary: scenario, case, metrics, parameters.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        ``results.csv``.
+
+    Returns
+    -------
+    list of str
+        Metric columns that hold at least one value, then extra columns.
+    """
+    base = ["campaign", "case", "scenario", "controller"]
+    metrics = [m for m in METRIC_COLUMNS if m in results and results[m].notna().any()]
+    extra = [c for c in results.columns if c not in base and c not in METRIC_COLUMNS]
+    return ["scenario", "case", *metrics, *extra]
+
+
+def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50) -> list[Table]:
+    """One table per controller, worst scenarios first.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        ``results.csv``.
+    max_rows : int, optional
+        Rows shown per controller.
+
+    Returns
+    -------
+    list of Table
+        In order of first appearance of each controller.  Unstable rows come
+        first and carry the ``unstable`` class; then ``df_max`` descending.
+    """
+    cols = summary_columns(results)
+    tables = []
+    for controller in dict.fromkeys(results["controller"]):
+        rows = _worst_first(results[results["controller"] == controller])
+        classes = ["unstable" if _unstable(v) else "" for v in rows.get("stable", [None] * len(rows))]
+        caption = f"{controller}: {len(rows)} scenarios, worst first"
+        tables.append(frame_table(rows, caption, columns=cols, row_classes=classes, max_rows=max_rows))
+    return tables
+
+
+def benchmarks_table(benchmarks: pd.DataFrame) -> Table:
+    """Timing benchmarks: ours vs. a baseline.
+
+    Parameters
+    ----------
+    benchmarks : pandas.DataFrame
+        ``benchmarks.csv``: ``benchmark, case, ours_s, baseline_s, ratio, note``.
+
+    Returns
+    -------
+    Table
+    """
+    cols = ["benchmark", "case", "ours_s", "baseline_s", "ratio", "note"]
+    caption = "Benchmarks: wall time [s] of ours vs. the baseline, ratio as recorded"
+    return frame_table(benchmarks, caption, columns=cols)

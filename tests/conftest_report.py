@@ -1,0 +1,188 @@
+"""Synthetic campaign folders for the report tests (shared by two modules).
+
+Not a pytest conftest: a plain helper module imported by
+``test_report.py`` and ``test_report_browser.py``.  The folders follow the
+campaign contract with small, made-up data, so the tests need nothing but
+pandas and numpy and run in well under a second per folder.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["XSS", "TESTS", "write_paper_campaign", "write_user_campaign"]
+
+#: A hostile name used as scenario and controller: must appear escaped.
+XSS = "<script>alert(1)</script>"
+#: The 16 robustness tests of Table 3.
+TESTS = [f"test{i}" for i in range(1, 17)]
+
+_SETS = ["step", "box", "ramp", "tv", "budget"]
+_T = np.linspace(0.0, 20.0, 401)
+
+
+def _manifest(folder: Path, name: str) -> None:
+    manifest = {
+        "campaign": name,
+        "description": f"synthetic {name} campaign & <b>friends</b>",
+        "spec_hash": "0123abcd",
+        "seed": 7,
+        "started": "2025-01-01T10:00:00+00:00",
+        "finished": "2025-01-01T10:02:30+00:00",
+        "versions": {"numpy": "2.0", "python-control": "0.10.2"},
+        "parameters": {"K_i": 0.2, "lambda": 0.01, "Q": {"order": 3}, "sets": ["box", "tv"]},
+    }
+    (folder / "manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+
+
+def _response(peak: float, rate: float = 0.4, freq: float = 0.9) -> np.ndarray:
+    """Damped oscillation starting at t = 1 s, a stand-in for Δf(t) [Hz]."""
+    tau = np.clip(_T - 1.0, 0.0, None)
+    return -peak * np.exp(-rate * tau) * np.sin(2 * np.pi * freq * tau) * (_T >= 1.0)
+
+
+def _paper_comparison() -> pd.DataFrame:
+    rows = []
+    for lam, paper, gain, verdict, reason in ((5, -4.37, -3.88, "mismatch", "paper value not reproducible"),
+                                              (0.2, -0.006, -0.0069, "match", "")):
+        rows.append(("1", "filter_q4", f"lambda={lam}", "gain_at_0.1rad_s", paper, gain, "dB", verdict, reason))
+    rows.append(("2", "A", "TLBO", "ISE", 0.183, 0.175, "", "match", ""))
+    rows.append(("2", "A", "MOEO", "ISE", 0.127, np.nan, "", "unavailable", "gains not published"))
+    for i, test in enumerate(TESTS, start=1):
+        paper = 0.033 + 0.0068 * (i - 1)
+        repro = paper + (0.01 if i == 7 else 0.001)
+        verdict = "mismatch" if i == 7 else "match"
+        rows.append(("3", "robustness_tests", test, "df_max", paper, repro, "Hz", verdict,
+                     "off by 0.01 Hz" if i == 7 else ""))
+        rows.append(("3", "robustness_tests", test, "dP_pv", 0.016, 0.016, "p.u.", "match", ""))
+        rows.append(("3", "robustness_tests", test, "dP_load", 0.033, 0.033, "p.u.", "match", ""))
+    rows.append(("4", "B", "Integral", "df_max", 1.108, 1.111, "Hz", "match", ""))
+    rows.append(("4", "B", "DOBC", "settling_time", 3.97, 8.1, "s", "mismatch", "ringing droop mode; ±5 % band"))
+    rows.append(("hw", "hardware", "DOBC", "df_max", 0.4, 0.8, "Hz", "mismatch", "physical rig"))
+    frame = pd.DataFrame(rows, columns=["table", "case", "row", "metric", "paper", "reproduced", "unit",
+                                        "verdict", "reason"])
+    frame["abs_err"] = (frame["reproduced"] - frame["paper"]).abs()
+    frame["rel_err"] = frame["abs_err"] / frame["paper"].abs()
+    frame["tolerance"] = 0.003
+    cols = ["table", "case", "row", "metric", "paper", "reproduced", "unit", "abs_err", "rel_err",
+            "tolerance", "verdict", "reason"]
+    return frame[cols]
+
+
+def _worstcase() -> pd.DataFrame:
+    rows = []
+    for i, test in enumerate(TESTS, start=1):
+        for controller, scale in (("DOBC", 1.0), ("Integral", 5.6)):
+            step = scale * (0.033 + 0.0068 * (i - 1))
+            for k, wset in enumerate(_SETS):
+                peak = step * (1 + 2 * k)
+                rows.append((test, controller, wset, peak, 3.2, peak * (1.01 if wset == "tv" else 1.0),
+                             "step" if wset == "step" else "lp", 0.05))
+    return pd.DataFrame(rows, columns=["test", "controller", "set", "peak_hz", "t_peak_s", "bound_hz",
+                                       "method", "solve_s"])
+
+
+def _traces(folder: Path) -> None:
+    tdir = folder / "traces"
+    tdir.mkdir()
+    for case, integral_peak in (("B", 1.1), ("C", 1.19), ("D", 1.1)):
+        d = np.where(_T >= 1.0, 0.199, 0.0)
+        pd.DataFrame({
+            "t": _T,
+            "Integral:df": _response(integral_peak, 0.2),
+            "DOBC:df": _response(0.135),
+            "DOBC:d_hat": d * (1 - np.exp(-5 * np.clip(_T - 1, 0, None))),
+            "DOBC:d_actual": d,
+        }).to_csv(tdir / f"table4_{case}.csv", index=False)
+    vt = {f"{name}:Vt": 1 - np.exp(-k * _T) * np.cos(3 * _T) for name, k in (("TLBO", 2.0), ("DOBC", 4.0))}
+    pd.DataFrame({"t": _T, **vt}).to_csv(tdir / "table2_A.csv", index=False)
+    for controller in ("DOBC", "Integral"):
+        for wset in ("box", "tv"):
+            sign = np.sign(np.sin(2 * np.pi * 0.9 * _T)) * (_T >= 1.0)
+            pd.DataFrame({"t": _T, "dP_pv": -0.066 * sign, "dP_L": 0.133 * sign,
+                          "df": _response(1.37)}).to_csv(
+                tdir / f"worstcase_test16_{controller}_{wset}.csv", index=False)
+    pd.DataFrame({"t": _T, "Integral:df": _response(2.19), "DOBC:df": _response(0.8)}).to_csv(
+        tdir / "lab.csv", index=False)
+
+
+def _bode() -> pd.DataFrame:
+    omega = np.logspace(-2, 2, 60)
+    parts = []
+    for lam in (0.2, 0.5, 5.0):
+        resp = 1.0 / (1j * omega * lam + 1.0) ** 4
+        parts.append(pd.DataFrame({"lambda": lam, "omega": omega, "gain_db": 20 * np.log10(np.abs(resp)),
+                                   "phase_deg": np.degrees(np.unwrap(np.angle(resp)))}))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _results(campaign: str, scenarios: list[str], controllers: list[str]) -> pd.DataFrame:
+    rows = []
+    for i, scenario in enumerate(scenarios):
+        for j, controller in enumerate(controllers):
+            df_max = 0.1 * (i + 1) * (j + 1)
+            rows.append({"campaign": campaign, "case": "B", "scenario": scenario, "controller": controller,
+                         "ISE": df_max ** 2, "IAE": df_max, "ITAE": np.nan, "df_max": df_max,
+                         "stable": True, "H": 1.0 + 0.1 * i})
+    return pd.DataFrame(rows)
+
+
+def write_paper_campaign(folder: Path) -> Path:
+    """Write a paper-reproduction campaign folder with every optional file.
+
+    Parameters
+    ----------
+    folder : Path
+        Empty folder to fill.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    _manifest(folder, "paper")
+    _results("paper", [*TESTS, XSS], ["DOBC", "Integral"]).to_csv(folder / "results.csv", index=False)
+    _paper_comparison().to_csv(folder / "paper_comparison.csv", index=False)
+    _worstcase().to_csv(folder / "worstcase.csv", index=False)
+    _bode().to_csv(folder / "qfilter_bode.csv", index=False)
+    pd.DataFrame({"benchmark": ["step_batch"], "case": ["B"], "ours_s": [0.01], "baseline_s": [0.7],
+                  "ratio": [70.0], "note": ["vs. control.forced_response"]}).to_csv(
+        folder / "benchmarks.csv", index=False)
+    _traces(folder)
+    return folder
+
+
+def write_user_campaign(folder: Path) -> Path:
+    """Write a user (stress) campaign: no paper comparison, margins, traces.
+
+    Parameters
+    ----------
+    folder : Path
+        Empty folder to fill.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    _manifest(folder, "stress")
+    scenarios = ["mild", "gust a", XSS, "severe"]
+    results = _results("stress", scenarios, ["DOBC", XSS])
+    results.loc[results["scenario"] == "severe", "stable"] = False
+    results.to_csv(folder / "results.csv", index=False)
+    rows = [{"controller": c, "H": h, "D": d, "margin": m * h * (1 + d)}
+            for c, m in (("DOBC", 2.0), ("Integral", 0.5)) for h in (1.0, 2.0, 3.0) for d in (0.0, 0.01)]
+    pd.DataFrame(rows).to_csv(folder / "margins.csv", index=False)
+    tdir = folder / "traces"
+    tdir.mkdir()
+    # Trace files are named by the sanitised scenario name (reports.safe_name).
+    pd.DataFrame({"t": _T, "DOBC:df": _response(0.4), f"{XSS}:df": _response(0.8)}).to_csv(
+        tdir / "_script_alert_1___script_.csv", index=False)
+    pd.DataFrame({"t": _T, "DOBC:df": _response(0.3)}).to_csv(tdir / "gust_a.csv", index=False)
+    return folder

@@ -1,0 +1,117 @@
+"""Worst-case engine: closed forms, LP vs closed form, certificates, re-simulation, bad input."""
+
+import numpy as np
+import pytest
+
+from controllers import PiecewiseConstant, UnstableLoopError, lfc_dobc, lfc_loop, simulate
+from plants import APPENDIX_A_LFC
+from worstcase import (BudgetSet, JointSet, PeriodGrid, maximize_rows, pulse_response, to_inputs,
+                       worst_functional, worst_nadir, worst_peak, worst_rocof)
+from worstcase.response import GridMismatchError
+
+# A coarse loop keeps these tests fast; the algebra is the same at dt = 1 ms.
+DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return lfc_loop(dobc=lfc_dobc(), dt=DT)
+
+
+def _box(grid, zl=0.6, zu=1.4, **kw):
+    return JointSet((BudgetSet.paper("dP_pv", grid, 0.165, zl, zu, **kw),
+                     BudgetSet.paper("dP_L", grid, 0.333, zl, zu)))
+
+
+def test_pulse_response_matches_simulation(loop):
+    # y = R·x must equal simulating x itself: one LTI system, two evaluations (round-off only).
+    grid = PeriodGrid(1.0, 4.0, 0.1)
+    joint = _box(grid)
+    rng = np.random.default_rng(3)
+    lo, hi = joint.deviation_bounds()
+    x = lo + (hi - lo) * rng.random(joint.size)
+    pr = pulse_response(loop, joint)
+    y = simulate(loop, to_inputs(joint, x), 4.0, ("df",))["df"][0, 101:]
+    np.testing.assert_allclose(pr.matrix @ x, y, atol=1e-12)
+
+
+def test_single_period_pulse_closed_form(loop):
+    # One period, box only: the worst peak is max_t |pulse response(t)| · max(|lo|, |hi|).
+    grid = PeriodGrid(1.0, 1.1, 0.1)
+    joint = JointSet((BudgetSet("dP_L", grid, 0.3, 0.2, 0.5),))
+    wc = worst_peak(loop, joint, horizon=6.0)
+    pr = pulse_response(loop, joint, horizon=6.0)
+    assert wc.value == pytest.approx(np.max(np.abs(pr.matrix[:, 0])) * 0.2, rel=1e-12)
+
+
+def test_pure_box_is_l1_norm_of_pulse_response(loop):
+    # Box symmetric about the forecast, no binding budget: max_t Σ|R(t, i)|·half-width (ℓ1 solution).
+    grid = PeriodGrid(1.0, 5.0, 0.1)
+    joint = _box(grid)
+    pr = pulse_response(loop, joint)
+    hw = (joint.deviation_bounds()[1] - joint.deviation_bounds()[0]) / 2
+    expected = np.max(np.abs(pr.matrix) @ hw)
+    wc = worst_peak(loop, joint)
+    assert wc.value == pytest.approx(expected, rel=1e-12)
+    assert wc.bound >= wc.value and wc.bound == pytest.approx(wc.value, rel=1e-9)
+
+
+@pytest.mark.parametrize("kw", [{}, {"ramp": 0.05}, {"total_variation": 0.1}], ids=["box", "ramp", "tv"])
+def test_lp_agrees_with_closed_form_or_bounds(loop, kw):
+    # Box: LP and closed form agree to 1e-6 (issue #3). Ramp/TV: LP value ≤ box worst case ≤ ...
+    grid = PeriodGrid(1.0, 4.0, 0.1)
+    box = worst_peak(loop, _box(grid))
+    lp = worst_peak(loop, _box(grid, **kw), method="lp")
+    assert lp.bound >= lp.value - 1e-9
+    if not kw:
+        assert lp.value == pytest.approx(box.value, rel=1e-6)
+    else:
+        assert lp.value <= box.value * (1 + 1e-9)  # a subset cannot have a larger worst case
+
+
+def test_budget_binds_when_box_is_wider(loop):
+    grid = PeriodGrid(1.0, 4.0, 0.1)
+    tight = _box(grid)
+    wide = JointSet((BudgetSet.paper("dP_pv", grid, 0.165, 0.6, 1.4, p_min=0.0, p_max=1.4 * 0.165),
+                     BudgetSet.paper("dP_L", grid, 0.333, 0.6, 1.4, p_min=0.6 * 0.333, p_max=2 * 0.333)))
+    a, b = worst_peak(loop, tight), worst_peak(loop, wide, method="lp")
+    c = worst_peak(loop, wide)
+    assert b.value >= a.value and c.value == pytest.approx(b.value, rel=1e-6)
+
+
+def test_nadir_rocof_functional_consistent(loop):
+    grid = PeriodGrid(1.0, 3.0, 0.1)
+    joint = _box(grid)
+    peak, nadir, rocof = worst_peak(loop, joint), worst_nadir(loop, joint), worst_rocof(loop, joint)
+    assert nadir.value < 0 and -nadir.value <= peak.value * (1 + 1e-12)
+    assert rocof.value > 0
+    f = worst_functional(loop, joint, t=peak.t_peak, weight=np.sign(simulate(
+        loop, peak.inputs, 3.0, ("df",))["df"][0, round(peak.t_peak / DT)]))
+    assert f.value == pytest.approx(peak.value, rel=1e-6)  # the peak is the functional at its time
+
+
+def test_unstable_loop_rejected():
+    loop = lfc_loop(APPENDIX_A_LFC.with_(H=0.5), dt=DT)
+    with pytest.raises(UnstableLoopError, match="unstable"):
+        worst_peak(loop, _box(PeriodGrid(1.0, 2.0, 0.1)))
+
+
+@pytest.mark.parametrize("grid,needle", [
+    (PeriodGrid(1.005, 2.005, 0.1), "t0=1.005"),
+    (PeriodGrid(1.0, 2.0, 0.005), "tau=0.005"),
+], ids=["t0", "tau"])
+def test_grid_must_fit_dt(loop, grid, needle):
+    with pytest.raises(GridMismatchError, match=needle):
+        worst_peak(loop, _box(grid))
+
+
+def test_bad_method_and_gap(loop):
+    grid = PeriodGrid(1.0, 2.0, 0.1)
+    joint = _box(grid, ramp=0.1)
+    rows = pulse_response(loop, joint).matrix
+    with pytest.raises(ValueError, match="method='closed_form' needs"):
+        maximize_rows(joint, rows, "closed_form")
+    with pytest.raises(ValueError, match="method='simplex'"):
+        maximize_rows(joint, rows, "simplex")
+    with pytest.raises(ValueError, match="gap_rtol=2"):
+        maximize_rows(joint, rows, gap_rtol=2)

@@ -1,0 +1,15 @@
+"""Polyhedral uncertainty sets and the exact, certified worst case through a linear loop."""
+
+from .linear import LinearMaximizer, LinearWorstCase, SolverError, maximize_closed_form, maximize_lp, upper_bound_box
+from .peak import (OBJECTIVES, RowMaximum, VerificationError, WorstCase, maximize_rows, worst_functional,
+                   worst_nadir, worst_peak, worst_rocof)
+from .response import PulseResponse, pulse_response, to_inputs
+from .sets import BudgetSet, InfeasibleSetError, JointSet, PeriodGrid, SetDefinitionError
+
+__all__ = [
+    "PeriodGrid", "BudgetSet", "JointSet", "InfeasibleSetError", "SetDefinitionError",
+    "LinearMaximizer", "LinearWorstCase", "SolverError", "maximize_lp", "maximize_closed_form", "upper_bound_box",
+    "PulseResponse", "pulse_response", "to_inputs",
+    "WorstCase", "RowMaximum", "VerificationError", "maximize_rows", "worst_peak", "worst_nadir", "worst_rocof",
+    "worst_functional", "OBJECTIVES",
+]
