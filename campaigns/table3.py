@@ -159,7 +159,8 @@ def table3(settings: PaperSettings = PAPER_SETTINGS, tests: tuple[Table3Test, ..
     df["_t"] = df.test.str.removeprefix("test").astype(int)
     df["_s"] = df.set.map(order)
     out.extra["worstcase"] = df.sort_values(["_t", "controller", "_s"]).drop(columns=["_t", "_s"]).reset_index(drop=True)
-    out.extra["worstcase_trajectories"] = pd.concat(trajectories, ignore_index=True)
+    if trajectories:
+        out.extra["worstcase_trajectories"] = pd.concat(trajectories, ignore_index=True)
     for r in rows:
         if r["set"] == "step":
             out.results.append({"campaign": "table3", "case": "robustness_tests", "scenario": r["test"],

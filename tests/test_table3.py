@@ -1,0 +1,48 @@
+"""Table 3: the paper's steps reproduced, and the worst case ordered step ≤ box ≤ budget."""
+
+import pandas as pd
+import pytest
+
+from campaigns.paper import PAPER_SETTINGS
+from campaigns.reference import paper_value
+from campaigns.table3 import TABLE3_TESTS, table3
+
+SUBSET = (TABLE3_TESTS[0], TABLE3_TESTS[15])
+
+
+@pytest.fixture(scope="module")
+def steps():
+    return table3(tests=TABLE3_TESTS, sets=("step",))
+
+
+@pytest.fixture(scope="module")
+def worst():
+    return table3(tests=SUBSET, sets=("step", "box", "budget")).extra["worstcase"]
+
+
+def test_step_column_all_sixteen(steps):
+    # Issue #3: 16/16 within ±0.005 Hz of Table 3 (the paper prints 3 decimals).
+    comp = pd.DataFrame(steps.comparison)
+    assert len(comp) == 16
+    for _, r in comp.iterrows():
+        assert r.reproduced == pytest.approx(paper_value("3", "robustness_tests", r.row, "df_max")[0], abs=0.005)
+    assert (comp.verdict == "match").all()
+
+
+def test_box_dominates_step_and_budget_dominates_box(worst):
+    for (test, ctrl), g in worst.groupby(["test", "controller"]):
+        v = g.set_index("set").peak_hz
+        assert v["box"] >= v["step"] and v["budget"] >= v["box"] * (1 - 1e-9), (test, ctrl)
+
+
+def test_test16_dobc_box_worst_case(worst):
+    row = worst[(worst.test == "test16") & (worst.controller == "DOBC") & (worst.set == "box")].iloc[0]
+    assert row.peak_hz == pytest.approx(1.370, abs=5e-3)  # REPRODUCTION.md prints 1.370 Hz
+    assert row.lp_peak_hz == pytest.approx(row.peak_hz, rel=1e-6)  # LP vs closed form (issue #3)
+    assert row.bound_hz >= row.peak_hz
+    integral = worst[(worst.test == "test16") & (worst.controller == "Integral") & (worst.set == "box")].iloc[0]
+    assert integral.peak_hz == pytest.approx(7.66, abs=0.01)  # REPRODUCTION.md prints 7.66 Hz
+
+
+def test_settings_are_named():
+    assert PAPER_SETTINGS.pv_ramp > 0 and PAPER_SETTINGS.wc_tau == 0.1 and PAPER_SETTINGS.wc_horizon == 20.0
