@@ -89,6 +89,9 @@ class PaperSettings:
     budget_load_max : float
         Upper per-period load bound of the ``budget`` sets, in multiples of the forecast
         (PV may go anywhere in [0, ζᵘ·P_f]); wider than the budget so that it binds.
+    wc_lp_budget : int
+        Most LPs per worst-case search of the ramp and tv sets; beyond it the result is
+        reported with its certified gap (status ``gap_limited``).
     """
 
     lfc: LFCParameters = APPENDIX_A_LFC
@@ -125,6 +128,7 @@ class PaperSettings:
     pv_ramp: float = 0.0165
     tv_swings: float = 1.0
     budget_load_max: float = 2.0
+    wc_lp_budget: int = 40
 
     def __post_init__(self) -> None:
         for f in fields(self):

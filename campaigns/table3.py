@@ -140,7 +140,7 @@ def table3(settings: PaperSettings = PAPER_SETTINGS, tests: tuple[Table3Test, ..
                     continue
                 if progress:
                     progress(f"{test.test} {controller} {set_name}")
-                wc = worst_peak(loop, joint, "df")
+                wc = worst_peak(loop, joint, "df", lp_budget=settings.wc_lp_budget)
                 extra = {}
                 if set_name == "box":
                     lp = worst_peak(loop, joint, "df", method="lp")

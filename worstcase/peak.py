@@ -149,7 +149,8 @@ def _channel_upper_bound(ch, c: np.ndarray) -> np.ndarray:
     return bound
 
 
-def maximize_rows(joint: JointSet, rows: np.ndarray, method: str = "auto", gap_rtol: float = GAP_RTOL) -> RowMaximum:
+def maximize_rows(joint: JointSet, rows: np.ndarray, method: str = "auto", gap_rtol: float = GAP_RTOL,
+                  lp_budget: int = LP_BUDGET) -> RowMaximum:
     """max over rows r of max_{x ∈ joint} r·x, exact and certified.
 
     Parameters
@@ -163,7 +164,11 @@ def maximize_rows(joint: JointSet, rows: np.ndarray, method: str = "auto", gap_r
     gap_rtol : float
         Relative optimality gap at which the LP search stops (the certificate is then within
         this of the value); the closed form is exact.
+    lp_budget : int
+        Most LPs one search may solve (then status ``gap_limited``, the gap in the bound).
     """
+    if not (isinstance(lp_budget, int) and lp_budget >= 1):
+        raise ValueError(f"maximize_rows: lp_budget={lp_budget!r} must be an integer >= 1")
     if not (0 <= gap_rtol < 1):
         raise ValueError(f"maximize_rows: gap_rtol={gap_rtol!r} must be in [0, 1)")
     start = time.perf_counter()
@@ -176,12 +181,36 @@ def maximize_rows(joint: JointSet, rows: np.ndarray, method: str = "auto", gap_r
     if method == "closed_form":
         if not closed_ok:
             raise ValueError("maximize_rows: method='closed_form' needs a box + budget set (no ramp, TV or A x <= b)")
-        values = sum(_channel_closed_form(ch, c) for ch, c in zip(joint.channels, _split_rows(joint, rows)))
-        best = int(np.argmax(values))
+        best, value = _closed_form_search(joint, rows)
         res = maximize_closed_form(joint, rows[best])
-        return RowMaximum(best, res.value, max(res.bound, float(values[best])), res.stacked, "closed_form",
+        return RowMaximum(best, res.value, max(res.bound, value), res.stacked, "closed_form",
                           res.status, 1, time.perf_counter() - start)
-    return _lp_search(joint, rows, start, gap_rtol)
+    return _lp_search(joint, rows, start, gap_rtol, lp_budget)
+
+
+_CHUNK = 1024
+
+
+def _closed_form_search(joint: JointSet, rows: np.ndarray) -> tuple[int, float]:
+    """Exact best row by the closed form, visiting rows in decreasing box bound.
+
+    The box bound is cheap (no sorting); a binding budget needs a sort per row, so rows are
+    solved in chunks until the next chunk's box bound cannot beat the best exact value.
+    """
+    lo, hi = joint.deviation_bounds()
+    ub = np.sum(np.maximum(rows * lo, rows * hi), axis=1)
+    ub = ub + 1e-9 * (np.abs(ub) + 1.0)
+    order = np.argsort(-ub, kind="stable")
+    best, best_value = int(order[0]), -math.inf
+    for j in range(0, order.size, _CHUNK):
+        idx = order[j:j + _CHUNK]
+        if ub[idx[0]] <= best_value:
+            break
+        values = sum(_channel_closed_form(ch, c) for ch, c in zip(joint.channels, _split_rows(joint, rows[idx])))
+        k = int(np.argmax(values))
+        if values[k] > best_value:
+            best, best_value = int(idx[k]), float(values[k])
+    return best, best_value
 
 
 def _split_rows(joint: JointSet, rows: np.ndarray) -> list[np.ndarray]:
@@ -190,7 +219,7 @@ def _split_rows(joint: JointSet, rows: np.ndarray) -> list[np.ndarray]:
 
 
 LP_BUDGET = 40
-"""Default cap on LPs per search. When it is reached the search stops with the best value found
+"""Default cap on LPs per search (one LP takes 5-20 ms at 2×190 periods). When it is reached the search stops with the best value found
 (attained and re-simulated) and the largest open bound as certificate, status ``gap_limited``:
 the gap is reported, never hidden."""
 
@@ -308,7 +337,7 @@ def _check_loop(loop: ClosedLoop) -> None:
 
 
 def worst_peak(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-               method: str = "auto", gap_rtol: float = GAP_RTOL) -> WorstCase:
+               method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
     """Worst peak |y(t)| over the set, t in (t0, horizon] (default: the grid's horizon).
 
     Returns the exact maximum over x ∈ joint of max_t |y(t)|, its time, a certificate and the
@@ -317,39 +346,39 @@ def worst_peak(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: f
     _check_loop(loop)
     pr = pulse_response(loop, joint, output, horizon)
     h = joint.grid.horizon if horizon is None else horizon
-    best = maximize_rows(joint, np.vstack([pr.matrix, -pr.matrix]), method, gap_rtol)
+    best = maximize_rows(joint, np.vstack([pr.matrix, -pr.matrix]), method, gap_rtol, lp_budget)
     return _finish("peak", loop, joint, pr, best, h, _peak_abs)
 
 
 def worst_nadir(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL) -> WorstCase:
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
     """Lowest y(t) over the set (the frequency nadir); ``value`` and ``bound`` are minima (≤ 0 typically)."""
     _check_loop(loop)
     pr = pulse_response(loop, joint, output, horizon)
     h = joint.grid.horizon if horizon is None else horizon
-    best = maximize_rows(joint, -pr.matrix, method, gap_rtol)
+    best = maximize_rows(joint, -pr.matrix, method, gap_rtol, lp_budget)
     return _finish("nadir", loop, joint, pr, best, h, _max_neg, sign=-1.0)
 
 
 def worst_rocof(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL) -> WorstCase:
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
     """Worst rate of change max |y(t_{k+1}) − y(t_k)|/dt over the set [output unit/s]."""
     _check_loop(loop)
     pr = pulse_response(loop, joint, output, horizon)
     h = joint.grid.horizon if horizon is None else horizon
     d = np.diff(pr.matrix, axis=0) / loop.dt
-    best = maximize_rows(joint, np.vstack([d, -d]), method, gap_rtol)
+    best = maximize_rows(joint, np.vstack([d, -d]), method, gap_rtol, lp_budget)
     return _finish("rocof", loop, joint, pr, best, h, _rocof)
 
 
 def worst_functional(loop: ClosedLoop, joint: JointSet, t: float, output: str = "df", weight: float = 1.0,
-                     method: str = "auto", gap_rtol: float = GAP_RTOL) -> WorstCase:
+                     method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
     """Worst value of the linear functional weight·y(t) at one time t (t0 < t) [output unit]."""
     _check_loop(loop)
     pr = pulse_response(loop, joint, output, max(t, joint.grid.horizon))
     k = int(np.argmin(np.abs(pr.t - t)))
     if abs(pr.t[k] - t) > 1e-9:
         raise ValueError(f"worst_functional: t={t!r} is not a sample time after t0={joint.grid.t0!r}")
-    best = maximize_rows(joint, weight * pr.matrix[[k]], method, gap_rtol)
+    best = maximize_rows(joint, weight * pr.matrix[[k]], method, gap_rtol, lp_budget)
     return _finish("functional", loop, joint, pr, best, max(t, joint.grid.horizon),
                    lambda y, dt: (float(weight * y[k]), k))
