@@ -98,6 +98,11 @@ class WorstCase:
     solve_time: float
 
 
+LP_BUDGET = 40
+"""Default cap on LPs per search (one LP takes 5-20 ms at 2×190 periods). When it is reached the search stops with the best value found
+(attained and re-simulated) and the largest open bound as certificate, status ``gap_limited``:
+the gap is reported, never hidden."""
+
 GAP_RTOL = 1e-4
 """Default optimality gap of the LP search: rows whose bound is within this relative
 distance of the best value are not solved, and the certificate then exceeds the value by at
@@ -217,11 +222,6 @@ def _split_rows(joint: JointSet, rows: np.ndarray) -> list[np.ndarray]:
     n = joint.n_periods
     return [rows[:, i * n:(i + 1) * n] for i in range(joint.n_channels)]
 
-
-LP_BUDGET = 40
-"""Default cap on LPs per search (one LP takes 5-20 ms at 2×190 periods). When it is reached the search stops with the best value found
-(attained and re-simulated) and the largest open bound as certificate, status ``gap_limited``:
-the gap is reported, never hidden."""
 
 _DUAL_UPDATE_ROWS = 4000
 
