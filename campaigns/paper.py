@@ -343,8 +343,8 @@ def table2(settings: PaperSettings = PAPER_SETTINGS) -> TableOutput:
             out.results.append({"campaign": "table2", "case": case, "scenario": f"case_{case}", "controller": name,
                                 **m, "settling_band": band.describe(), "stable": loop.stable, "delay": delay,
                                 "K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d,
-                                "source": _T2_REASONS.get(name, AVR_PID_SETS.get(name, gains) and
-                                                          getattr(AVR_PID_SETS.get(name), "citation", ""))})
+                                "source": AVR_PID_SETS[name].citation if name in AVR_PID_SETS
+                                else _T2_REASONS["DOBC"]})
             traces[f"{name}:Vt"] = vt
             if name in ("PSO", "ZN"):
                 continue  # literature sets not in the paper's table

@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from controllers import (PID, ControllerError, Integral, PiecewiseConstant, UnstableLoopError, lfc_dobc, lfc_loop,
+from controllers import (PID, ControllerError, PiecewiseConstant, UnstableLoopError, lfc_dobc, lfc_loop,
                          simulate)
 from plants import APPENDIX_A_LFC
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controllers import PiecewiseConstant, UnstableLoopError, lfc_dobc, lfc_loop, simulate
+from controllers import UnstableLoopError, lfc_dobc, lfc_loop, simulate
 from plants import APPENDIX_A_LFC
 from worstcase import (BudgetSet, JointSet, PeriodGrid, maximize_rows, pulse_response, to_inputs,
                        worst_functional, worst_nadir, worst_peak, worst_rocof)
