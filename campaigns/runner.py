@@ -127,39 +127,42 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
         tasks = list(p.chunks)
         weights = {c.id: len(c.items) for c in p.chunks}
     store = Store(out)
-    done, previous = store.open(h, resume=resume, force=force)
-    total = len(tasks) if spec.kind == "paper" else p.n_rows
-    work = [t for t in tasks if t.id not in done]
-    fn = run_paper_table if spec.kind == "paper" else run_chunk
-    stale = done - set(weights)
-    if stale:
-        raise StoreError(f"{out}: chunks={sorted(stale)[:3]}: not part of this spec's plan; use another --out "
-                         "or --force")
     own = executor is None
     if own:
-        executor = make_executor(workers, scheduler, dask, n_tasks=len(work))
-    manifest = _manifest(spec, doc, h, executor, previous)
-    store.write_manifest(manifest)
-    completed = sum(weights[c] for c in done)
-    if progress:
-        progress(completed, total)
+        # Before the folder is touched: a scheduler that cannot be reached must cost nothing.
+        pending = len(set(weights) - store.finished()) if resume else len(tasks)
+        executor = make_executor(workers, scheduler, dask, n_tasks=pending)
     try:
-        for result in executor.map_unordered(fn, work):
-            if spec.kind == "paper":
-                name, table = result
-                store.write_blob(name, table)
-                completed += 1
-            else:
-                store.write_rows(result.chunk_id, result.rows, result.traces)
-                completed += weights[result.chunk_id]
-            if progress:
-                progress(completed, total)
-    except BaseException as exc:
-        # Every finished chunk is already on disk; record why the run stopped.
-        manifest.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
-                        error=f"{type(exc).__name__}: {exc}", stopped=now_iso())
+        done, previous = store.open(h, resume=resume, force=force)
+        stale = done - set(weights)
+        if stale:
+            raise StoreError(f"{out}: chunks={sorted(stale)[:3]}: not part of this spec's plan; use another --out "
+                             "or --force")
+        total = len(tasks) if spec.kind == "paper" else p.n_rows
+        work = [t for t in tasks if t.id not in done]
+        fn = run_paper_table if spec.kind == "paper" else run_chunk
+        manifest = _manifest(spec, doc, h, executor, previous)
         store.write_manifest(manifest)
-        raise
+        completed = sum(weights[c] for c in done)
+        if progress:
+            progress(completed, total)
+        try:
+            for result in executor.map_unordered(fn, work):
+                if spec.kind == "paper":
+                    name, table = result
+                    store.write_blob(name, table)
+                    completed += 1
+                else:
+                    store.write_rows(result.chunk_id, result.rows, result.traces)
+                    completed += weights[result.chunk_id]
+                if progress:
+                    progress(completed, total)
+        except BaseException as exc:
+            # Every finished chunk is already on disk; record why the run stopped.
+            manifest.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                            error=f"{type(exc).__name__}: {exc}", stopped=now_iso())
+            store.write_manifest(manifest)
+            raise
     finally:
         if own:
             executor.close()

@@ -42,6 +42,30 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 
+from controllers import (
+    PID,
+    Integral,
+    PiecewiseConstant,
+    SettlingBand,
+    avr_dobc,
+    avr_loop,
+    iae,
+    ise,
+    itae,
+    itse,
+    lab_dobc,
+    lab_loop,
+    lfc_dobc,
+    lfc_loop,
+    max_overshoot,
+    nadir,
+    peak_abs,
+    peak_time,
+    rocof,
+    settling_time,
+    simulate,
+)
+
 from .spec import (
     PLANT_INPUTS,
     CampaignSpec,
@@ -54,6 +78,7 @@ from .spec import (
     StepSource,
     WorstCaseSource,
 )
+from .stress import margin
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -307,16 +332,6 @@ def plan(spec: CampaignSpec) -> Plan:
 @lru_cache(maxsize=16)
 def _closed_loop(plant: PlantSpec, dt: float, delay: float, design: Design):
     # Cached per worker process: consecutive chunks of one loop reuse the discretisation.
-    from controllers import (
-        PID,
-        Integral,
-        avr_dobc,
-        avr_loop,
-        lab_dobc,
-        lab_loop,
-        lfc_dobc,
-        lfc_loop,
-    )
 
     b = design.base
     base = Integral(b.K_i) if b.type == "integral" else PID(b.K_p, b.K_i, b.K_d, b.N)
@@ -372,19 +387,6 @@ def _step_values(items: list[Item], inputs: tuple[str, ...], period: float, hori
 
 def _index_metrics(kind: str, t: np.ndarray, y: np.ndarray, names: tuple[str, ...], band: float,
                    final: np.ndarray | None = None, vs: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    from controllers import (
-        SettlingBand,
-        iae,
-        ise,
-        itae,
-        itse,
-        max_overshoot,
-        nadir,
-        peak_abs,
-        peak_time,
-        rocof,
-        settling_time,
-    )
 
     out: dict[str, np.ndarray] = {}
     if kind == "avr":
@@ -412,7 +414,6 @@ def _trace(t: np.ndarray, every: float, dt: float, columns: dict[str, np.ndarray
 
 def _simulate_batch(loop, kind: str, items: list[Item], ctx: ChunkContext) -> tuple[list[dict], dict]:
     """Steps or noise items sharing a loop and horizon: one batched simulation."""
-    from controllers import PiecewiseConstant, simulate
 
     first = items[0].scenario
     horizon, dt = first.loop.horizon, first.loop.dt
@@ -455,6 +456,7 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
     ζ → 1 ± k·|ζ − 1|, ramp and total-variation limits × k. The set of deviations is then
     k·S, so the worst peak is k times the worst peak over S (see :mod:`campaigns.stress`).
     """
+    # worstcase pulls in cvxpy: imported only where a worst case is actually computed.
     from worstcase import BudgetSet, JointSet, PeriodGrid
 
     k = source.scale if scale is None else scale
@@ -482,12 +484,9 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
     row = {"df_max": float(wc.value), "peak_time": float(wc.t_peak), "bound": float(wc.bound),
            "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
     if ctx.limit is not None:
-        from .stress import margin
-
         row["margin"] = margin(wc.value, ctx.limit, src.scale)
     traces = {}
     if ctx.traces:
-        from controllers import simulate
 
         r = simulate(loop, wc.inputs, horizon, ("df",))
         cols = {f"{item.design.name}:df": r["df"][0]}

@@ -152,19 +152,15 @@ def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: in
     return _Lifted(obs.reshape(length * p, n), toe, steps.reshape(length * p, m), ak, reach, powers_b.sum(axis=0))
 
 
-_LIFT_CACHE: dict[tuple, _Lifted] = {}
-
-
 def _lifted_for(loop: ClosedLoop, rows: tuple[int, ...], length: int, toeplitz: bool) -> _Lifted:
-    key = (id(loop.system), rows, length, toeplitz)
-    if key not in _LIFT_CACHE:
-        if len(_LIFT_CACHE) > 64:
-            _LIFT_CACHE.clear()
+    key = (rows, length, toeplitz)
+    cache = loop._lifted
+    if key not in cache:
         sys = loop.system
-        _LIFT_CACHE[key] = _lift(np.asarray(sys.A, float), np.asarray(sys.B, float),
+        cache[key] = _lift(np.asarray(sys.A, float), np.asarray(sys.B, float),
                                  np.asarray(sys.C, float)[list(rows)], np.asarray(sys.D, float)[list(rows)],
                                  length, toeplitz)
-    return _LIFT_CACHE[key]
+    return cache[key]
 
 
 def _as_batch(name: str, value, n_samples: int) -> np.ndarray:
