@@ -68,14 +68,14 @@ class ClosedLoop:
     delay: float = 0.0
     continuous: ct.StateSpace | None = None
     _poles: np.ndarray = field(init=False, repr=False)
-    _lifted: dict = field(init=False, repr=False)
+    _cache: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         z = np.linalg.eigvals(self.system.A) if self.system.nstates else np.zeros(0)
         object.__setattr__(self, "_poles", z)
-        # Lifted matrices of the simulator live with the loop they belong to: a global cache
+        # Derived matrices (simulator lifting, pulse responses) live with the loop they belong to: a global cache
         # keyed by id() would hand a new loop the matrices of a collected one.
-        object.__setattr__(self, "_lifted", {})
+        object.__setattr__(self, "_cache", {})
 
     @property
     def inputs(self) -> tuple[str, ...]:

@@ -153,8 +153,8 @@ def _lift(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, length: in
 
 
 def _lifted_for(loop: ClosedLoop, rows: tuple[int, ...], length: int, toeplitz: bool) -> _Lifted:
-    key = (rows, length, toeplitz)
-    cache = loop._lifted
+    key = ("lift", rows, length, toeplitz)
+    cache = loop._cache
     if key not in cache:
         sys = loop.system
         cache[key] = _lift(np.asarray(sys.A, float), np.asarray(sys.B, float),

@@ -54,10 +54,19 @@ def pulse_response(loop: ClosedLoop, joint: JointSet, output: str = "df",
     """Build y = R·x for ``output`` over (grid.t0, horizon] (default the grid's horizon).
 
     The last period's value holds after the grid ends (as :class:`PiecewiseConstant` does),
-    so a horizon beyond the grid sees the last deviation as a step.
+    so a horizon beyond the grid sees the last deviation as a step. The result is cached on
+    the loop: sets on one grid (the 16 budgets of Table 3, say) share it.
     """
+    h = joint.grid.horizon if horizon is None else horizon
+    g = joint.grid
+    key = ("pulse", joint.names, g.t0, g.tau, g.n_periods, output, h)
+    if key not in loop._cache:
+        loop._cache[key] = _pulse_response(loop, joint, output, h)
+    return loop._cache[key]
+
+
+def _pulse_response(loop: ClosedLoop, joint: JointSet, output: str, horizon: float) -> PulseResponse:
     grid = joint.grid
-    horizon = grid.horizon if horizon is None else horizon
     if horizon < grid.horizon - 1e-12:
         raise GridMismatchError(f"horizon={horizon!r} is before the grid's horizon={grid.horizon!r}")
     dt = loop.dt
@@ -80,7 +89,9 @@ def pulse_response(loop: ClosedLoop, joint: JointSet, output: str = "df",
         off = np.clip(k[:, None] - starts[None, :] - kp + 1, 0, None)
         off[:, -1] = 0  # the last value holds: a step, not a pulse
         blocks.append(s[on] - s[off])
-    return PulseResponse(k * dt, np.hstack(blocks), output)
+    matrix = np.hstack(blocks)
+    matrix.setflags(write=False)  # shared through the loop's cache
+    return PulseResponse(k * dt, matrix, output)
 
 
 def to_inputs(joint: JointSet, x: tuple[np.ndarray, ...] | np.ndarray) -> dict[str, PiecewiseConstant]:
