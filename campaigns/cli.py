@@ -147,6 +147,9 @@ def _run(args: argparse.Namespace) -> int:
     resumed = f", {summary.skipped} chunks resumed" if summary.skipped else ""
     print(f"{spec.name}: {summary.total} {unit} ({summary.computed} chunks computed{resumed}) "
           f"in {summary.wall_s:.1f} s -> {out}")
+    from reports import render_report
+
+    print(f"{spec.name}: report -> {render_report(out)}")
     return 0
 
 
@@ -195,10 +198,8 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    try:
-        from reports import render_report
-    except ImportError as exc:
-        raise CampaignError(f"reports={exc.name!r}: reports.render_report is not available ({exc})") from None
+    from reports import render_report
+
     path = render_report(args.folder)
     print(path)
     return 0

@@ -108,7 +108,8 @@ def test_run_writes_results_traces_and_manifest(tmp_path, sweep_file, capsys):
     assert cli.main(["run", str(sweep_file), "--out", str(out), "--workers", "1"]) == 0
     captured = capsys.readouterr()
     assert captured.out.startswith("cli_sweep: 8 rows (4 chunks computed) in ")
-    assert captured.out.endswith(f" s -> {out}\n")
+    assert f" s -> {out}\ncli_sweep: report -> {out / 'report.html'}\n" in captured.out
+    assert (out / "report.html").is_file()  # every run ends in its report (issue #5)
     assert "8/8 rows" in captured.err  # the progress bar is on stderr
     res = pd.read_csv(out / "results.csv", dtype={"scenario": str})
     assert len(res) == 8 and res["seq"].tolist() == list(range(8))
@@ -202,3 +203,13 @@ def test_report_of_a_missing_folder_is_one_line(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("wc-campaign: error: ")
+
+
+def test_report_command_reproduces_the_runs_html(tmp_path, sweep_file, capsys):
+    # Issue #5: `wc-campaign report DIR` on a finished folder gives the same bytes as the run.
+    out = tmp_path / "out"
+    assert cli.main(["run", str(sweep_file), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    first = (out / "report.html").read_bytes()
+    (out / "report.html").unlink()
+    assert cli.main(["report", str(out)]) == 0
+    assert (out / "report.html").read_bytes() == first
