@@ -241,6 +241,7 @@ def _lp_search(joint: JointSet, rows: np.ndarray, start: float, gap_rtol: float,
     ub = sum(_channel_upper_bound(ch, c) for ch, c in zip(joint.channels, parts))
     ub = ub + 1e-9 * (np.abs(ub) + 1.0)  # floating-point slack of the vectorised sums
     open_rows = np.ones(rows.shape[0], dtype=bool)
+    solved = np.zeros(rows.shape[0], dtype=bool)
     best_value, best, certificate = -math.inf, None, -math.inf
     n_solved = 0
     statuses = set()
@@ -255,6 +256,7 @@ def _lp_search(joint: JointSet, rows: np.ndarray, start: float, gap_rtol: float,
         n_solved += 1
         statuses.add(res.status)
         open_rows[i] = False
+        solved[i] = True
         certificate = max(certificate, res.bound)
         if res.value > best_value:
             best_value, best = res.value, (i, res)
@@ -265,8 +267,10 @@ def _lp_search(joint: JointSet, rows: np.ndarray, start: float, gap_rtol: float,
             if rest.size > _DUAL_UPDATE_ROWS:
                 rest = rest[np.argpartition(-ub[rest], _DUAL_UPDATE_ROWS)[:_DUAL_UPDATE_ROWS]]
             ub[rest] = np.minimum(ub[rest], _dual_bounds(lm.form, rows[rest], res.dual))
+    # Rows closed by the gap test still count: their bounds may exceed the best value by the gap.
+    unsolved = ub[~solved]
+    certificate = max(certificate, float(unsolved.max()) if unsolved.size else best_value, best_value)
     left = ub[open_rows]
-    certificate = max(certificate, float(left.max()) if left.size else best_value, best_value)
     i, res = best
     status = "optimal" if statuses == {"optimal"} else ",".join(sorted(statuses))
     if left.size:

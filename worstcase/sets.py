@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import warnings
 import numbers
 import weakref
 from collections.abc import Sequence
@@ -968,7 +969,11 @@ def _elastic_lp(
         cons.append(z[form.n_x :] >= 0.0)
     prob = cp.Problem(cp.Minimize(cp.sum(cp.hstack([sig for _, sig, _ in entries]))), cons)
     # Tight tolerances: the 1e-9 slack threshold must sit well above the solver's noise.
-    prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+    with warnings.catch_warnings():
+        # At 1e-12 tolerances a near-degenerate box makes cvxpy warn that the solution "may be
+        # inaccurate"; only the slack pattern is used, and the status is checked below.
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
     if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise RuntimeError(
             f"JointSet.feasibility: elastic LP solver={cp.CLARABEL!r} status={prob.status!r}"

@@ -5,21 +5,21 @@ A property of a controller, such as *"over every disturbance in this set, |Δf| 
 case (:func:`worstcase.worst_peak`) is the oracle that says whether a counterexample exists at
 all. This module supplies the draws:
 
-=========================  =====================================================================
-strategy                   draws
-=========================  =====================================================================
-:func:`period_grids`       small :class:`~worstcase.PeriodGrid` (τ = 0.1 … 0.5 s, ≤ 5 s)
-:func:`budgets`            ``(zeta_l, zeta_u)`` with ``zeta_l <= 1 <= zeta_u``
-:func:`budget_sets`        one channel's :class:`~worstcase.BudgetSet`: box, budget, ramp, TV
-:func:`joint_sets`         a non-empty :class:`~worstcase.JointSet` (forecast always inside)
-:func:`trajectories`       deviations ``x`` *inside* a given set: steps, bang-bang, vertices,
-                           interior points (every draw satisfies ``joint.contains(x)``)
-:func:`lfc_parameters`     :class:`~plants.LFCParameters` in physical ranges (:data:`LFC_RANGES`)
-:func:`lfc_loops`          LFC closed loops (integral or DOBC), stable or not
-:func:`stable_lfc_loops`   the same, only asymptotically stable loops
-:func:`campaign_specs`     valid ``wc-campaign`` spec documents (TOML-shaped dicts)
+=============================  ======================================================================
+strategy                       draws
+=============================  ======================================================================
+:func:`period_grids`           small :class:`~worstcase.PeriodGrid` (τ = 0.1 … 0.5 s, ≤ 5 s)
+:func:`budgets`                ``(zeta_l, zeta_u)`` with ``zeta_l <= 1 <= zeta_u``
+:func:`budget_sets`            one channel's :class:`~worstcase.BudgetSet`: box, budget, ramp, TV
+:func:`joint_sets`             a non-empty :class:`~worstcase.JointSet` (forecast always inside)
+:func:`trajectories`           deviations ``x`` *inside* a given set: steps, bang-bang, vertices,
+                               interior points (every draw satisfies ``joint.contains(x)``)
+:func:`lfc_parameters`         :class:`~plants.LFCParameters` in physical ranges (:data:`LFC_RANGES`)
+:func:`lfc_loops`              LFC closed loops (integral or DOBC), stable or not
+:func:`stable_lfc_loops`       the same, only asymptotically stable loops
+:func:`campaign_specs`         valid ``wc-campaign`` spec documents (TOML-shaped dicts)
 :func:`broken_campaign_specs`  spec files with one deliberate defect (:class:`BrokenSpec`)
-=========================  =====================================================================
+=============================  ======================================================================
 
 Everything is drawn on coarse, fast grids by default (loop ``dt = 0.01`` s, periods of
 0.1 … 0.5 s over at most 5 s) so that a property runs in milliseconds per example.
@@ -39,7 +39,7 @@ A property of one's own loop, with the exact worst case as the oracle (see
     LOOP = lfc_loop(base=PID(0.05, 0.2, 0.0), dt=0.01)
 
     @given(st.data())
-    def test_frequency_stays_within_half_a_hertz(data):
+    def test_no_sampled_disturbance_beats_the_worst_case(data):
         joint = data.draw(joint_sets())
         x = data.draw(trajectories(joint))
         r = simulate(LOOP, to_inputs(joint, x), joint.grid.horizon, ("df",))
@@ -51,7 +51,6 @@ from __future__ import annotations
 import difflib
 import math
 import string
-import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -69,24 +68,24 @@ from .linear import LinearMaximizer, maximize_closed_form
 from .sets import BudgetSet, JointSet, PeriodGrid
 
 __all__ = [
-    "GRID_TAUS",
-    "PAPER_BUDGET_DEVIATIONS",
-    "LFC_RANGES",
-    "TRAJECTORY_KINDS",
     "CONTROLLER_KINDS",
+    "GRID_TAUS",
+    "LFC_RANGES",
+    "PAPER_BUDGET_DEVIATIONS",
     "SPEC_DEFECTS",
+    "TRAJECTORY_KINDS",
     "BrokenSpec",
-    "period_grids",
-    "budgets",
-    "budget_sets",
-    "joint_sets",
-    "trajectories",
-    "lfc_parameters",
-    "lfc_loops",
-    "stable_lfc_loops",
-    "campaign_specs",
     "broken_campaign_specs",
+    "budget_sets",
+    "budgets",
+    "campaign_specs",
+    "joint_sets",
+    "lfc_loops",
+    "lfc_parameters",
+    "period_grids",
     "spec_toml",
+    "stable_lfc_loops",
+    "trajectories",
 ]
 
 GRID_TAUS: tuple[float, ...] = (0.1, 0.2, 0.25, 0.5)
@@ -400,29 +399,31 @@ def joint_sets(grid: PeriodGrid | None = None, *, channels: Sequence[str] = ("dP
 # --------------------------------------------------------------------------- trajectories
 
 _CACHE_SIZE = 32
-# id(joint) -> (joint, anchor, maximizer or None). The value holds the joint itself, so an id
+# id(joint) -> (joint, anchor, tol, [maximizer]). The value holds the joint itself, so an id
 # cannot be reused by another set while its entry lives; the cache is bounded (FIFO).
-_SET_CACHE: dict[int, tuple[JointSet, np.ndarray, list]] = {}
+_SET_CACHE: dict[int, tuple[JointSet, np.ndarray, float, list]] = {}
 
 
-def _set_info(joint: JointSet) -> tuple[np.ndarray, list]:
+def _set_info(joint: JointSet) -> tuple[np.ndarray, float, list]:
+    """An anchor point of the set, the membership tolerance it meets, a maximizer slot."""
     hit = _SET_CACHE.get(id(joint))
     if hit is not None and hit[0] is joint:
-        return hit[1], hit[2]
-    zero = np.zeros(joint.size)
-    if joint.contains(zero):
-        anchor = zero
-    else:
+        return hit[1], hit[2], hit[3]
+    slot: list = [None]  # the LinearMaximizer, built on first use
+    anchor = np.zeros(joint.size)
+    if not joint.contains(anchor):
         joint.feasibility()  # raises InfeasibleSetError naming the groups if empty
-        anchor = _optimum(joint, zero, [None])
+        anchor = _optimum(joint, anchor, slot)
         if not joint.contains(anchor):
             raise InvalidArgument(f"trajectories: found no point inside joint={joint!r} to start from "
-                                  f"(LP point violates the set by more than 1e-9)")
-    slot: list = [None]  # the LinearMaximizer, built on first use
+                                  f"(the LP point violates the set by more than 1e-9)")
+    # Exact membership (tol = 0) whenever the anchor allows it, as x = 0 does for every set of
+    # joint_sets: draws then stay inside after scaling, where a 1e-9 slack would grow.
+    tol = 0.0 if joint.contains(anchor, tol=0.0) else 1e-9
     if len(_SET_CACHE) >= _CACHE_SIZE:
         _SET_CACHE.pop(next(iter(_SET_CACHE)))
-    _SET_CACHE[id(joint)] = (joint, anchor, slot)
-    return anchor, slot
+    _SET_CACHE[id(joint)] = (joint, anchor, tol, slot)
+    return anchor, tol, slot
 
 
 def _closed_form_ok(joint: JointSet) -> bool:
@@ -438,20 +439,20 @@ def _optimum(joint: JointSet, c: np.ndarray, slot: list) -> np.ndarray:
     return slot[0].solve(c).stacked
 
 
-def _pull_in(joint: JointSet, anchor: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _pull_in(joint: JointSet, anchor: np.ndarray, tol: float, y: np.ndarray) -> np.ndarray:
     """``y`` if it is in the set, else the farthest point of the segment anchor → y that is.
 
     The set is convex and contains ``anchor``, so the points of the segment inside it form an
     interval from the anchor; bisection finds its end. Every point returned passed
-    ``joint.contains``.
+    ``joint.contains(point, tol)``.
     """
-    if joint.contains(y):
+    if joint.contains(y, tol=tol):
         return y
     best, lo, hi = anchor, 0.0, 1.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         trial = anchor + mid * (y - anchor)
-        if joint.contains(trial):
+        if joint.contains(trial, tol=tol):
             best, lo = trial, mid
         else:
             hi = mid
@@ -463,12 +464,12 @@ def _coeffs(size: int) -> SearchStrategy[np.ndarray]:
 
 
 @st.composite
-def _vertex(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndarray:
-    return _pull_in(joint, anchor, _optimum(joint, draw(_coeffs(joint.size)), slot))
+def _vertex(draw, joint: JointSet, anchor: np.ndarray, tol: float, slot: list) -> np.ndarray:
+    return _pull_in(joint, anchor, tol, _optimum(joint, draw(_coeffs(joint.size)), slot))
 
 
 @st.composite
-def _bang_bang(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndarray:
+def _bang_bang(draw, joint: JointSet, anchor: np.ndarray, tol: float, slot: list) -> np.ndarray:
     n = joint.n_periods
     signs = []
     for _ in range(joint.n_channels):
@@ -478,11 +479,11 @@ def _bang_bang(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndar
             s[k:] = -s[k:]
         # A tiny ramp breaks ties so that the LP lands on a vertex, not the middle of a face.
         signs.append(s * (1.0 + 1e-3 * np.arange(n) / n))
-    return _pull_in(joint, anchor, _optimum(joint, np.concatenate(signs), slot))
+    return _pull_in(joint, anchor, tol, _optimum(joint, np.concatenate(signs), slot))
 
 
 @st.composite
-def _step(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndarray:
+def _step(draw, joint: JointSet, anchor: np.ndarray, tol: float, slot: list) -> np.ndarray:
     n = joint.n_periods
     parts = list(joint.split(anchor))
     for i, ch in enumerate(joint.channels):
@@ -499,15 +500,15 @@ def _step(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndarray:
         else:
             ramp[k:] = level
         parts[i] = base + ramp
-    return _pull_in(joint, anchor, np.concatenate(parts))
+    return _pull_in(joint, anchor, tol, np.concatenate(parts))
 
 
 @st.composite
-def _interior(draw, joint: JointSet, anchor: np.ndarray, slot: list) -> np.ndarray:
+def _interior(draw, joint: JointSet, anchor: np.ndarray, tol: float, slot: list) -> np.ndarray:
     m = draw(st.integers(1, 3))
     points = [anchor] + [_optimum(joint, draw(_coeffs(joint.size)), slot) for _ in range(m)]
     w = np.array(draw(st.lists(st.integers(1, 100), min_size=m + 1, max_size=m + 1)), dtype=float)
-    return _pull_in(joint, anchor, (w / w.sum()) @ np.vstack(points))
+    return _pull_in(joint, anchor, tol, (w / w.sum()) @ np.vstack(points))
 
 
 _KIND_STRATEGIES = {"step": _step, "bang_bang": _bang_bang, "vertex": _vertex, "interior": _interior}
@@ -531,7 +532,9 @@ def trajectories(joint: JointSet, kinds: Sequence[str] = TRAJECTORY_KINDS,
 
     Candidates that leave the set (a step against the budget, solver round-off) are pulled
     back along the segment to an anchor point of the set (the forecast ``x = 0`` when it is
-    inside), so **every drawn x satisfies** ``joint.contains(x)``.
+    inside), so **every drawn x satisfies** ``joint.contains(x)``; exactly
+    (``joint.contains(x, tol=0)``) when the anchor does, as for every set of
+    :func:`joint_sets`.
 
     Parameters
     ----------
@@ -573,12 +576,12 @@ def trajectories(joint: JointSet, kinds: Sequence[str] = TRAJECTORY_KINDS,
 
     @st.composite
     def draw_x(draw) -> np.ndarray:
-        anchor, slot = _set_info(joint)
+        anchor, tol, slot = _set_info(joint)
         options = list(kinds) + (["seed"] if points else [])
         kind = draw(st.sampled_from(options))
         if kind == "seed":
             return draw(st.sampled_from(points)).copy()
-        return draw(_KIND_STRATEGIES[kind](joint, anchor, slot))
+        return draw(_KIND_STRATEGIES[kind](joint, anchor, tol, slot))
 
     return draw_x()
 
@@ -586,15 +589,19 @@ def trajectories(joint: JointSet, kinds: Sequence[str] = TRAJECTORY_KINDS,
 # --------------------------------------------------------------------------- plants and loops
 
 
-def lfc_parameters(**ranges: float | tuple[float, float] | SearchStrategy[float]) -> SearchStrategy[LFCParameters]:
+def lfc_parameters(base: LFCParameters | None = None,
+                   **ranges: float | tuple[float, float] | SearchStrategy[float]) -> SearchStrategy[LFCParameters]:
     """LFC plant parameters in physical ranges.
 
     Parameters
     ----------
+    base : LFCParameters or None
+        None: fields not given in ``ranges`` take :data:`LFC_RANGES` (H, D, R, T_g, T_d) or
+        their Appendix A value (f0, T_vsc, T_lc). A parameter set (e.g.
+        :data:`~plants.APPENDIX_A_LFC`): fields not given are fixed at its values.
     **ranges
         Any field of :class:`~plants.LFCParameters` (``R, T_g, T_d, f0, H, D, T_vsc, T_lc``)
-        as a fixed number, a ``(lo, hi)`` range or a float strategy. Fields not given take
-        :data:`LFC_RANGES` (H, D, R, T_g, T_d) or their Appendix A value (f0, T_vsc, T_lc).
+        as a fixed number, a ``(lo, hi)`` range or a float strategy.
 
     Returns
     -------
@@ -603,18 +610,20 @@ def lfc_parameters(**ranges: float | tuple[float, float] | SearchStrategy[float]
 
     Examples
     --------
-    Stiffer grids only, Appendix A damping:
+    Only the inertia varies, everything else as in Appendix A:
 
-    >>> params = lfc_parameters(H=(2.0, 5.0), D=APPENDIX_A_LFC.D)  # doctest: +SKIP
+    >>> params = lfc_parameters(APPENDIX_A_LFC, H=(2.0, 8.0))  # doctest: +SKIP
     """
     owner = "lfc_parameters"
+    if base is not None and not isinstance(base, LFCParameters):
+        raise _fail(owner, f"base={base!r} must be LFCParameters or None")
     names = LFCParameters.__dataclass_fields__
     for key in ranges:
         _check_choice(owner, "parameter", key, tuple(names))
     fields = {}
     for key in names:
-        value = ranges.get(key, LFC_RANGES.get(key, getattr(APPENDIX_A_LFC, key)))
-        fields[key] = _float_range(owner, key, value)
+        default = getattr(base, key) if base is not None else LFC_RANGES.get(key, getattr(APPENDIX_A_LFC, key))
+        fields[key] = _float_range(owner, key, ranges.get(key, default))
     return st.builds(LFCParameters, **fields)
 
 
