@@ -50,19 +50,22 @@ def test_delay_never_lowers_the_settled_worst_case(params, K_i, delay, data):
     assert wd.bound >= w0.value * (1 - 1e-9), (w0.value, wd.value, wd.bound)
 
 
-@SLOW
-@given(params=lfc_parameters(), d1=st.sampled_from(DELAYS), extra=st.sampled_from(DELAYS), data=st.data())
-def test_more_delay_never_lowers_the_settled_worst_case(params, d1, extra, data):
-    """worst(d1 + δ) ≥ worst(d1) (K_i = 0.2), peaks again taken until the response settles."""
-    a = data.draw(lfc_loops(params, controller="integral", delay=d1), label="d1")
-    b = data.draw(lfc_loops(params, controller="integral", delay=round(d1 + extra, 9)), label="d1 + extra")
-    assume(a.stable and b.stable)
-    joint = data.draw(joint_sets(total_variation=False, coupling=None), label="joint")
-    horizon = joint.grid.horizon + SETTLE
-    wa, wb = worst_peak(a, joint, horizon=horizon), worst_peak(b, joint, horizon=horizon)
-    assume(wa.value > 1e-9)
-    target(-wb.bound / wa.value, label="longer-delay bound / shorter-delay value")
-    assert wb.bound >= wa.value * (1 - 1e-9), (wa.value, wb.value, wb.bound)
+def test_documented_counterexample_more_delay_lowers_a_settled_worst_case():
+    """Counterexample found by the ci profile to "worst(d1 + δ) ≥ worst(d1), peaks taken until
+    the response settles", so that property is not asserted: R = 1 Hz/p.u., T_g = 0.125 s,
+    T_d = 1 s, H = 4 s, D = 0.015625, K_i = 0.2, dt = 10 ms; PV fixed at 0.5 p.u.; load forecast
+    0.5 p.u. on three 0.1 s periods from t = 0, box [0.375, 0.5], [0.5, 1.0], [0.5, 0.5], budget
+    ζ ∈ [1.0, 1.1]; peak over (0, 15.3] s. Exact worst |Δf|: 0.095678 Hz with a 0.01 s delay and
+    0.095589 Hz with 0.02 s — the early peak (t ≈ 0.28 s) is slightly lower with more delay.
+    """
+    p = LFCParameters(R=1.0, T_g=0.125, T_d=1.0, H=4.0, D=0.015625)
+    grid = PeriodGrid(0.0, 0.3, 0.1)
+    joint = JointSet((BudgetSet("dP_pv", grid, 0.5, 0.5, 0.5),
+                      BudgetSet("dP_L", grid, 0.5, (0.375, 0.5, 0.5), (0.5, 1.0, 0.5), zeta_l=1.0, zeta_u=1.1)))
+    w = {d: worst_peak(lfc_loop(p, Integral(0.2), delay=d, dt=0.01), joint, horizon=0.3 + SETTLE)
+         for d in (0.01, 0.02)}
+    assert w[0.02].bound < w[0.01].value
+    assert round(w[0.01].value, 5) == 0.09568 and round(w[0.02].value, 5) == 0.09559
 
 
 def test_documented_counterexample_a_delay_lowers_a_short_horizon_worst_case():
