@@ -437,6 +437,8 @@ class SweepKind(CampaignKind):
 
     def plan(self, spec):
         p = plan(spec)  # validates every grid point before anything is written
+        if spec.plant.model is not None:
+            _refuse_all_unstable(p)
         return KindPlan(tuple(p.chunks), {c.id: len(c.items) for c in p.chunks}, p.n_rows, p,
                         {c.id: sum(map(item_seconds, c.items)) for c in p.chunks})
 
@@ -516,6 +518,8 @@ def _plant_dict(plant: PlantSpec) -> dict[str, Any]:
         out["signals"] = dict(plant.signals)
     if plant.parameters:
         out["parameters"] = dict(plant.parameters)
+    if plant.files:
+        out["files"] = dict(plant.files)
     return out
 
 
@@ -535,7 +539,11 @@ def _source_dict(s: Source) -> dict[str, Any]:
 
 
 def _check_model_loops(spec) -> None:
-    """Build every controller's loop of a user model at the spec's nominal point: dt, delay and stability."""
+    """Build every controller's loop of a user model at the spec's nominal point: dt and delay.
+
+    An unstable loop is a row (``stable = False``), as for a built-in plant; only a spec whose
+    every loop is unstable is refused (:func:`_refuse_all_unstable`, when it is planned).
+    """
     m = load_plant_model(spec.plant)
     dt = spec.loop.dt
     if not m.system.isctime(strict=True) and m.system.dt is not True and abs(m.system.dt - dt) > 1e-12 * dt:
@@ -546,9 +554,20 @@ def _check_model_loops(spec) -> None:
             loop = closed_loop(spec.plant, dt, spec.loop.delay, design)
         except ControllerError as exc:
             raise SpecError(str(exc), key="plant.model", value=spec.plant.model) from None
-        if not loop.stable:
-            raise SpecError(f"the loop with {design.name} is unstable (spectral radius={loop.spectral_radius:.6g} at "
-                            f"dt={dt!r})", key="plant.model", value=spec.plant.model)
+
+
+def _refuse_all_unstable(p) -> None:
+    """Refuse a user model's plan whose every closed loop is unstable: it would hold no result at all."""
+    radii = []
+    for chunk in p.chunks:
+        loop = closed_loop(*chunk.items[0].loop_key)
+        if loop.stable:
+            return
+        radii.append(float(loop.spectral_radius))
+    spec = p.spec
+    raise SpecError(f"every loop is unstable ({len(radii)} of {len(radii)}; smallest spectral radius="
+                    f"{min(radii):.6g} at dt={spec.loop.dt!r}): no row would hold a result", key="plant.model",
+                    value=spec.plant.model)
 
 
 def _results_table(p, store):

@@ -8,10 +8,16 @@ spec's folder is on the import path) or ``model = "file.npz"`` / ``"file.mat"`` 
 to the spec), with ``[plant.signals]`` mapping the harness's names to the model's and
 ``[plant.parameters]`` the keyword arguments of the function (gridable as
 ``plant.parameters.NAME``). ``nominal = "module:function"`` gives DOBC its nominal model.
+``[plant.files]`` (path → sha256) records the content of every file the model loads
+(:mod:`campaigns.model_files`); the resolved spec always has it, a spec may state it to pin
+that content.
+
+A model module is code: reading the spec imports it and calls its function.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, fields, replace
 
 from controllers import PLANT_TYPES, ControllerError, PlantType, preset_plant_type
@@ -24,8 +30,10 @@ __all__ = ["PLANT_PRESETS", "MODEL_KIND", "PlantSpec", "parse_plant"]
 MODEL_KIND = "model"
 """The plant kind of a user model."""
 
-MODEL_KEYS = ("model", "signals", "parameters", "nominal")
+MODEL_KEYS = ("model", "signals", "parameters", "nominal", "files")
 """Keys of the model form of ``[plant]``."""
+
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
 def _presets() -> tuple[str, ...]:
@@ -55,6 +63,11 @@ class PlantSpec:
     nominal : str or None
         ``"module:function"`` of the DOBC nominal model (default: the model function's
         ``nominal`` attribute or, for an open plant, the plant itself from u to df).
+    files : tuple of (str, str)
+        Every file the model loads (a model file as named, relative to the spec's folder; a
+        module's source relative to its import root) → the sha256 of its bytes, sorted; filled in when the spec is read. Given in a spec, the files must
+        still have this content. Part of the spec hash: an edited model module or a replaced
+        ``.npz``/``.mat`` file is another spec, so ``--resume`` never reuses its results.
     base_dir : str
         Folder the model reference is relative to (the spec's folder); not part of the identity.
     """
@@ -65,6 +78,7 @@ class PlantSpec:
     signals: tuple[tuple[str, str], ...] = ()
     parameters: tuple[tuple[str, object], ...] = ()
     nominal: str | None = None
+    files: tuple[tuple[str, str], ...] = ()
     base_dir: str = field(default=".", compare=False)
 
     def __post_init__(self) -> None:
@@ -72,7 +86,7 @@ class PlantSpec:
             self._check_model()
             return
         choice("preset", self.preset, PLANT_PRESETS)
-        for key in ("signals", "parameters", "nominal"):
+        for key in ("signals", "parameters", "nominal", "files"):
             if getattr(self, key):
                 raise SpecError("is only used with model = ...", key=key, value=getattr(self, key))
         names = self.parameter_names()
@@ -105,7 +119,12 @@ class PlantSpec:
         object.__setattr__(self, "parameters", tuple(sorted(params.items())))
         if self.nominal is not None:
             string("nominal", self.nominal)
-        load_plant_model(self)  # every bad reference fails here, at validation
+        for path, digest in self.files:
+            if not _SHA256.match(str(digest)):
+                raise SpecError("must be the 64 hex digits of a sha256", key=f"files.{path}", value=digest)
+        object.__setattr__(self, "files", tuple(sorted(self.files)))
+        loaded = load_plant_model(self)  # every bad reference fails here, at validation
+        object.__setattr__(self, "files", loaded.files)
 
     @property
     def kind(self) -> str:
@@ -149,8 +168,9 @@ def parse_plant(raw: dict, base_dir: str = ".") -> PlantSpec:
             check_keys(t, MODEL_KEYS)
             signals = table_of("signals", t.get("signals", {}))
             params = table_of("parameters", t.get("parameters", {}))
+            files = table_of("files", t.get("files", {}))
             return PlantSpec(None, (), t["model"], tuple(signals.items()), tuple(params.items()), t.get("nominal"),
-                             base_dir)
+                             tuple(files.items()), base_dir)
         preset = t.get("preset", "APPENDIX_A_LFC")
         return PlantSpec(preset, tuple((k, v) for k, v in t.items() if k != "preset"))
     except SpecError as exc:

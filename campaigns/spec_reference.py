@@ -111,6 +111,15 @@ def spec_reference() -> str:
     lines += ["### user model", ""]
     lines += _table([(k, "—" if k != "model" else "required", docs.get(k, "")) for k in MODEL_KEYS])
     lines += ["Harness signals of `[plant.signals]`: " + ", ".join(f"`{s}`" for s in HARNESS_SIGNALS) + ".", ""]
+    lines += ["**A model module is code that runs.** `show`, `validate` and `run` import the `model` and `nominal`",
+              "modules (their top-level statements run) and call their functions, in the main process and in every",
+              "worker: name only modules you trust. Whatever they raise or exit with (an exception, `sys.exit`, a",
+              "`KeyboardInterrupt` of their own) is one line `FILE: plant.model=...: ...` with exit code 2; `os._exit`",
+              "and a module that never returns cannot be caught (the command exits with that code, or waits).",
+              "`[plant.files]` records the sha256 of every file the model loads (`campaigns.model_files`): an edited",
+              "module or a replaced `.npz`/`.mat` file changes the spec hash, so `--resume` never reuses its results.",
+              "A grid point whose loop is unstable is a row with `stable = false`; a spec whose every loop is unstable",
+              "is refused.", ""]
     lines += ["## `[loop]`", ""] + _table(_class_rows(LoopSpec))
     lines += ["## `[[controllers]]`", "", "Every entry has `name` and `type`; the keys of each type:", ""]
     for r in CONTROLLER_TYPES.values():

@@ -18,17 +18,33 @@ path (for a spec inside a package folder, e.g. ``examples/x.toml`` naming
 spec; ``.npz`` (numpy) and ``.mat`` (MATLAB, read by :func:`scipy.io.loadmat`) hold ``A``,
 ``B``, ``C``, ``D`` and optionally ``dt`` [s], ``inputs`` and ``outputs`` (signal names).
 
+A model module is code that runs: ``show``, ``validate`` and ``run`` import it (its top-level
+statements run) and call its function, in the main process and in every worker. Whatever
+that code raises or exits with (any exception, ``sys.exit``, a ``KeyboardInterrupt`` it
+raises itself) is one :class:`~campaigns.spec.SpecError` line naming the key; a real Ctrl-C
+meanwhile stays an interrupt. Nothing can catch ``os._exit`` or a module that never
+returns (a sleep, an endless loop): the command exits with that code, or waits.
+
+The files a model loads are fingerprinted (:mod:`campaigns.model_files`) and recorded as
+``[plant.files]``: an edited module or a replaced ``.npz``/``.mat`` file is another spec
+(another spec hash, other chunk names), so ``--resume`` never reuses its results.
+
 Every bad reference is a :class:`~campaigns.spec.SpecError` naming the key and the value:
 a module or function that cannot be imported, a missing or misspelt signal, inconsistent
-A/B/C/D, a discrete model with another dt, an unstable loop.
+A/B/C/D, a discrete model with another dt. A grid point whose loop is unstable is a row with
+``stable = False`` and its spectral radius; a spec whose every loop is unstable is refused.
 """
 
 from __future__ import annotations
 
 import importlib
+import io
 import math
 import re
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -40,6 +56,7 @@ from controllers import (DOBC, ClosedLoop, ControllerError, PlantType, QFilter, 
                          rename_signals)
 
 from ._values import SpecError
+from .model_files import import_root, model_file_hashes, module_sources
 
 __all__ = ["HARNESS_SIGNALS", "MODEL_SUFFIXES", "LoadedModel", "load_plant_model"]
 
@@ -54,45 +71,86 @@ _REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
 @dataclass(frozen=True, slots=True, eq=False)
 class LoadedModel:
-    """A user model resolved: its system (harness names), DOBC nominal model and plant record."""
+    """A user model resolved: its system (harness names), DOBC nominal model and plant record.
+
+    ``files`` are the files the model loaded, as ``(path, sha256)`` sorted by path
+    (:func:`campaigns.model_files.model_file_hashes`).
+    """
 
     system: ct.StateSpace
     nominal: ct.TransferFunction | None
     plant_type: PlantType
+    files: tuple[tuple[str, str], ...] = ()
 
     @property
     def closed(self) -> bool:
         return "u" not in self.system.input_labels
 
 
-def _import(ref: str, key: str, base_dir: str):
+@contextmanager
+def _user_code(what: str, key: str, ref: str):
+    """Run a model's code: whatever it raises or exits with becomes one :class:`SpecError` line.
+
+    A ``KeyboardInterrupt`` the code raises itself is such an error; a real Ctrl-C meanwhile
+    (seen by a SIGINT handler held for the duration) stays an interrupt.
+    """
+    pressed: list[int] = []
+
+    def on_sigint(signum, frame):
+        pressed.append(signum)
+        raise KeyboardInterrupt
+
+    hold = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) not in (
+        signal.SIG_IGN, None)
+    previous = signal.signal(signal.SIGINT, on_sigint) if hold else None
+    try:
+        yield
+    except (SpecError, ImportError, TypeError, ValueError):
+        raise  # the callers say what these mean
+    except BaseException as exc:  # noqa: BLE001 - user code: sys.exit, KeyboardInterrupt, any error
+        if pressed:
+            raise
+        why = f"called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else (
+            f"raised {type(exc).__name__}" + (f": {exc}" if str(exc) else ""))
+        raise SpecError(f"{what} {why}", key=key, value=ref) from None
+    finally:
+        if hold:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes]]:
+    """The function a reference names, and the sources of its module (:mod:`campaigns.model_files`)."""
     if not _REFERENCE.match(ref):
         raise SpecError("must be 'package.module:function' or a .npz/.mat file", key=key, value=ref)
     module, func = ref.split(":")
-    folder = Path(base_dir)
-    # A spec inside a package folder (examples/x.toml naming examples.m:f) imports from its parent.
-    root = folder.parent if folder.name == module.split(".")[0] else folder
+    root = import_root(module, base_dir)
     added = str(root) not in sys.path
     if added:
         sys.path.insert(0, str(root))
     try:
-        mod = importlib.import_module(module)
+        with _user_code(f"importing {module!r}", key, ref):
+            mod = importlib.import_module(module)
     except ImportError as exc:
         raise SpecError(f"cannot import {module!r} ({exc})", key=key, value=ref) from None
-    except Exception as exc:  # a user module that fails while importing: still one line
-        raise SpecError(f"importing {module!r} failed: {type(exc).__name__}: {exc}", key=key, value=ref) from None
+    except (TypeError, ValueError) as exc:
+        raise SpecError(f"importing {module!r} raised {type(exc).__name__}: {exc}", key=key, value=ref) from None
     finally:
         if added:
             sys.path.remove(str(root))
     fn = getattr(mod, func, None)
     if not callable(fn):
         raise SpecError(f"module {module!r} has no function {func!r}", key=key, value=ref)
-    return fn
+    try:
+        sources = module_sources(module, root)
+    except OSError as exc:
+        raise SpecError(f"cannot read the sources of {module!r} ({exc})", key=key, value=ref) from None
+    return fn, sources
 
 
 def _call(fn, ref: str, key: str, params: dict) -> ct.StateSpace:
     try:
-        sys_ = fn(**params)
+        with _user_code(f"calling {ref}", key, ref):
+            sys_ = fn(**params)
     except TypeError as exc:
         raise SpecError(f"{ref} does not take these [plant.parameters] ({exc})", key="parameters",
                         value=params) from None
@@ -116,16 +174,18 @@ def _names(data, key: str, n: int, prefix: str, path: str) -> list[str]:
     return names
 
 
-def _read_file(ref: str, base_dir: str) -> ct.StateSpace:
+def _read_file(ref: str, base_dir: str) -> tuple[ct.StateSpace, bytes]:
+    """The system of a model file, and the bytes it was read from (their hash is the file's fingerprint)."""
     path = Path(base_dir) / ref
     try:
+        raw = path.read_bytes()
         if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as f:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as f:
                 data = {k: f[k] for k in f.files}
         else:
             from scipy.io import loadmat
 
-            data = loadmat(path)
+            data = loadmat(io.BytesIO(raw))
     except FileNotFoundError:
         raise SpecError(f"no such file {str(path)!r}", key="model", value=ref) from None
     except (OSError, ValueError) as exc:
@@ -148,7 +208,7 @@ def _read_file(ref: str, base_dir: str) -> ct.StateSpace:
         raise SpecError(f"dt={dt!r} must be 0 (continuous) or a sample time > 0", key="model", value=ref)
     inputs = _names(data, "inputs", b.shape[1], "u", ref)
     outputs = _names(data, "outputs", c.shape[0], "y", ref)
-    return ct.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, name=path.stem)
+    return ct.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, name=path.stem), raw
 
 
 def _clean_tf(g: ct.TransferFunction) -> ct.TransferFunction:
@@ -158,12 +218,15 @@ def _clean_tf(g: ct.TransferFunction) -> ct.TransferFunction:
     return ct.tf(num, den)
 
 
-def _nominal(model: str, nominal: str | None, params: dict, base_dir: str, fn,
-             system: ct.StateSpace) -> ct.TransferFunction | None:
+def _nominal(model: str, nominal: str | None, params: dict, base_dir: str, fn, system: ct.StateSpace,
+             files: dict[str, bytes]) -> ct.TransferFunction | None:
+    """DOBC's nominal model u → df (None for a closed loop); the files a ``nominal`` module loads join ``files``."""
     if "u" not in system.input_labels:
         return None
     if nominal is not None:
-        g = _call(_import(nominal, "nominal", base_dir), nominal, "nominal", params)
+        nominal_fn, sources = _import(nominal, "nominal", base_dir)
+        files.update(sources)
+        g = _call(nominal_fn, nominal, "nominal", params)
     elif fn is not None and callable(getattr(fn, "nominal", None)):
         g = _call(fn.nominal, model, "model", params)
     else:
@@ -198,9 +261,10 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
     if Path(model).suffix in MODEL_SUFFIXES:
         if parameters:
             raise SpecError("a model file takes no [plant.parameters]", key="parameters", value=dict(parameters))
-        raw = _read_file(model, base_dir)
+        raw, data = _read_file(model, base_dir)
+        files = {Path(model).as_posix(): data}
     else:
-        fn = _import(model, "model", base_dir)
+        fn, files = _import(model, "model", base_dir)
         raw = _call(fn, model, "model", dict(parameters))
     try:
         system = rename_signals(raw, dict(signals))
@@ -213,13 +277,38 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
                         key="signals.df", value=None)
     if len(system.input_labels) - ("u" in system.input_labels) < 1:
         raise SpecError("the model has no disturbance input besides 'u'", key="model", value=model)
-    nom = _nominal(model, nominal, dict(parameters), base_dir, fn, system)
+    nom = _nominal(model, nominal, dict(parameters), base_dir, fn, system, files)
     if nom is not None and relative_degree(nom) < 0:
         raise SpecError("the DOBC nominal model is improper", key="nominal", value=nominal or model)
-    return LoadedModel(system, nom, _model_type(system, nom))
+    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files))
 
 
 def load_plant_model(plant) -> LoadedModel:
-    """The resolved model of a :class:`~campaigns.plant_spec.PlantSpec` in model form (cached per process)."""
+    """The resolved model of a :class:`~campaigns.plant_spec.PlantSpec` in model form (cached per process).
+
+    Raises
+    ------
+    SpecError
+        If the plant lists ``files`` (``[plant.files]``) that differ from those the model
+        loads now: a file edited since the spec was resolved, or during a run (a worker
+        process imports the model again).
+    """
     params = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in plant.parameters)
-    return _load(plant.model, plant.signals, params, plant.nominal, plant.base_dir)
+    loaded = _load(plant.model, plant.signals, params, plant.nominal, plant.base_dir)
+    if plant.files and plant.files != loaded.files:
+        _refuse_changed(dict(plant.files), dict(loaded.files))
+    return loaded
+
+
+def _refuse_changed(listed: dict[str, str], now: dict[str, str]) -> None:
+    redo = "remove [plant.files] to record the files as they are now"
+    for path in sorted(listed.keys() | now.keys()):
+        if path not in now:
+            raise SpecError(f"is not a file the model loads (it loads {', '.join(now)}); {redo}",
+                            key=f"files.{path}", value=listed[path])
+        if path not in listed:
+            raise SpecError(f"the model loads this file, which [plant.files] does not list; {redo}",
+                            key=f"files.{path}", value=None)
+        if listed[path] != now[path]:
+            raise SpecError(f"the file has changed (its sha256 is now {now[path]!r}); {redo}",
+                            key=f"files.{path}", value=listed[path])

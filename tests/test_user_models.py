@@ -122,7 +122,7 @@ BAD = [
     ('model = "usermodels:closed"\n[plant.signals]\ndf = "frequency"', "plant.signals.df='frequency'"),
     ('model = "usermodels:closed"\n[plant.signals]\nfreq = "freq"', "plant.signals.freq='freq': not a harness signal"),
     ('model = "usermodels:closed"\n' + SIGNALS + "[plant.parameters]\nM = 2.0", "plant.parameters={'M': 2.0}"),
-    ('model = "usermodels:unstable"', "plant.model='usermodels:unstable': the loop with model is unstable"),
+    ('model = "usermodels:unstable"', "plant.model='usermodels:unstable': every loop is unstable (1 of 1"),
     ('model = "usermodels:discrete"\n' + SIGNALS, "plant.model='usermodels:discrete': is a discrete model with dt=0.01"),
     ('model = "missing.npz"', "plant.model='missing.npz': no such file"),
     ('model = "bad.npz"', "plant.model='bad.npz': inconsistent matrices"),
