@@ -130,6 +130,8 @@ def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes]
     try:
         with _user_code(f"importing {module!r}", key, ref):
             mod = importlib.import_module(module)
+    except SpecError:
+        raise
     except ImportError as exc:
         raise SpecError(f"cannot import {module!r} ({exc})", key=key, value=ref) from None
     except (TypeError, ValueError) as exc:
@@ -151,6 +153,8 @@ def _call(fn, ref: str, key: str, params: dict) -> ct.StateSpace:
     try:
         with _user_code(f"calling {ref}", key, ref):
             sys_ = fn(**params)
+    except SpecError:
+        raise
     except TypeError as exc:
         raise SpecError(f"{ref} does not take these [plant.parameters] ({exc})", key="parameters",
                         value=params) from None

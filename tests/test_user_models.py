@@ -167,3 +167,170 @@ def test_fuzzed_model_references_are_rejected_in_one_line(tmp_path, capsys, ref)
         assert code == 0
         return
     assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1 and "plant." in err and "Traceback" not in err, err
+
+
+# --------------------------------------------------------------------------- a changed model is another spec
+
+HELPED = '''
+from controllers import Integral, lfc_dobc, lfc_loop
+from plants import APPENDIX_A_LFC
+from inertia import H
+
+
+def closed_loop():
+    p = APPENDIX_A_LFC.with_(H=H)
+    return lfc_loop(p, Integral(0.2), lfc_dobc(p)).continuous
+'''
+
+STEP = '[[sources]]\nname = "step"\ntype = "steps"\ndP_L = 0.1\n'
+
+
+def _wc(*args: str, cwd: Path):
+    import subprocess
+    import sys
+
+    # A new process per command, as a user runs them: nothing of an earlier import is cached.
+    return subprocess.run([sys.executable, "-m", "campaigns", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
+def _peak(folder: Path) -> float:
+    import pandas as pd
+
+    return float(pd.read_csv(folder / "results.csv")["df_max"].iloc[0])
+
+
+def _changed_model_case(tmp_path: Path, kind: str):
+    """A spec and a function that changes a file its model loads (a helper module, or the .mat itself)."""
+    if kind == "module":
+        (tmp_path / "mine.py").write_text(HELPED)
+        (tmp_path / "inertia.py").write_text("H = 1.0\n")
+        plant = 'model = "mine:closed_loop"'
+        return plant, lambda: (tmp_path / "inertia.py").write_text("H = 2.0\n")
+    from scipy.io import savemat
+
+    def save(h: float) -> None:
+        from plants import APPENDIX_A_LFC
+
+        p = APPENDIX_A_LFC.with_(H=h)
+        c = lfc_loop(p, dobc=lfc_dobc(p)).continuous
+        savemat(tmp_path / "loop.mat", {"A": c.A, "B": c.B, "C": c.C, "D": c.D,
+                                        "inputs": np.array(list(c.input_labels)),
+                                        "outputs": np.array(list(c.output_labels))})
+
+    save(1.0)
+    return 'model = "loop.mat"', lambda: save(2.0)
+
+
+@pytest.mark.parametrize("kind", ["module", "mat"])
+def test_a_changed_model_file_is_another_spec_and_never_resumed(tmp_path, kind):
+    plant, change = _changed_model_case(tmp_path, kind)
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    run = ("run", "spec.toml", "--workers", "1", "--quiet", "--out")
+    first = _wc(*run, "out", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    before = _peak(tmp_path / "out")
+    unchanged = _wc(*run, "out", "--resume", cwd=tmp_path)
+    assert unchanged.returncode == 0 and "0 chunks computed, 1 chunks resumed" in unchanged.stdout, unchanged
+    change()
+    # The edit changes the spec hash: --resume meets another spec's results and keeps them, in one line.
+    resumed = _wc(*run, "out", "--resume", cwd=tmp_path)
+    assert resumed.returncode == 2 and resumed.stderr.count("\n") == 1 and "another spec" in resumed.stderr, resumed
+    assert _peak(tmp_path / "out") == before
+    forced = _wc(*run, "out", "--force", cwd=tmp_path)
+    assert forced.returncode == 0 and "1 chunks computed)" in forced.stdout, forced
+    fresh = _wc(*run, "fresh", cwd=tmp_path)
+    assert fresh.returncode == 0, fresh.stderr
+    # Twice the inertia damps the frequency peak: the recomputed row is the edited model's, as a fresh run's.
+    assert _peak(tmp_path / "out") == _peak(tmp_path / "fresh") < 0.9 * before
+    import json
+
+    files = json.loads((tmp_path / "out" / "manifest.json").read_text())["spec"]["plant"]["files"]
+    expected = ["inertia.py", "mine.py"] if kind == "module" else ["loop.mat"]
+    assert sorted(files) == expected
+
+
+def test_a_spec_pinning_files_refuses_other_content(tmp_path):
+    plant, change = _changed_model_case(tmp_path, "module")
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    shown = _wc("show", "spec.toml", cwd=tmp_path)
+    assert shown.returncode == 0 and '"inertia.py" = "' in shown.stdout, shown.stderr
+    (tmp_path / "pinned.toml").write_text(shown.stdout)
+    assert _wc("validate", "pinned.toml", cwd=tmp_path).returncode == 0
+    change()
+    bad = _wc("validate", "pinned.toml", cwd=tmp_path)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
+    assert "pinned.toml: plant.files.inertia.py=" in bad.stderr and "the file has changed" in bad.stderr
+
+
+# --------------------------------------------------------------------------- unstable points are rows
+
+SCALAR = '''
+import control as ct
+
+
+def scalar(a=-1.0):
+    """d(df)/dt = a df + dP_pv + dP_L: stable for a < 0, spectral radius exp(a dt) at dt."""
+    return ct.ss([[a]], [[1.0, 1.0]], [[1.0]], [[0.0, 0.0]], inputs=["dP_pv", "dP_L"], outputs=["df"])
+'''
+
+
+def _scalar_spec(tmp_path: Path, values: list[float]) -> Path:
+    (tmp_path / "scalar.py").write_text(SCALAR)
+    path = tmp_path / "scalar.toml"
+    path.write_text('[campaign]\nname = "sc"\nkind = "sweep"\n\n[plant]\nmodel = "scalar:scalar"\n'
+                    f'[plant.parameters]\na = -1.0\n\n[loop]\ndt = 0.001\nhorizon = 30.0\n\n{STEP}\n'
+                    f'[grid]\n"plant.parameters.a" = {values!r}\n')
+    return path
+
+
+def test_unstable_grid_points_of_a_user_model_are_rows(tmp_path, capsys):
+    path = _scalar_spec(tmp_path, [-1.0, 0.5])
+    assert cli.main(["run", str(path), "--workers", "1", "--quiet", "--out", str(tmp_path / "out")]) == 0, \
+        capsys.readouterr().err
+    import pandas as pd
+
+    stable, unstable = pd.read_csv(tmp_path / "out" / "results.csv").to_dict("records")
+    # 1/(s+1) under a 0.1 step at t = 1 s: peak 0.1 (1 - e^-29) at t = 30 s, exact at the ZOH samples.
+    assert stable["stable"] and stable["df_max"] == pytest.approx(0.1, rel=1e-9)
+    # ZOH maps the pole a to exp(a dt); 1e-9 relative covers the 10 digits of the CSV.
+    assert not unstable["stable"] and unstable["spectral_radius"] == pytest.approx(np.exp(0.5e-3), rel=1e-9)
+    assert np.isnan(unstable["df_max"])
+
+
+def test_a_user_model_with_every_point_unstable_is_refused(tmp_path, capsys):
+    path = _scalar_spec(tmp_path, [0.5, 2.0])
+    assert cli.main(["validate", str(path)]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: plant.model='scalar:scalar': every loop is unstable (2 of 2" in err
+    assert f"spectral radius={np.exp(0.5e-3):.6g}" in err, err
+
+
+# --------------------------------------------------------------------------- a model module is code that runs
+
+TOP_LEVEL = [
+    ("import sys\nsys.exit(0)\n", "importing 'boom' called sys.exit(0)"),
+    ("raise KeyboardInterrupt\n", "importing 'boom' raised KeyboardInterrupt"),
+    ("raise RuntimeError('no licence server')\n", "importing 'boom' raised RuntimeError: no licence server"),
+    ("def model():\n    raise SystemExit(3)\n", "calling boom:model called sys.exit(3)"),
+    ("def model():\n    raise ZeroDivisionError('x')\n", "calling boom:model raised ZeroDivisionError: x"),
+]
+
+
+@pytest.mark.parametrize(("code", "text"), TOP_LEVEL, ids=[t[1].split(" ")[-1] for t in TOP_LEVEL])
+@pytest.mark.parametrize("command", ["show", "validate", "run"])
+def test_whatever_a_model_module_raises_or_exits_with_is_one_line(tmp_path, capsys, code, text, command):
+    import re
+
+    # A module name of its own: this process keeps every module it imported (Python's import cache).
+    name = "boom_" + re.sub(r"\W", "_", tmp_path.name)
+    text = text.replace("boom", name)
+    (tmp_path / f"{name}.py").write_text(code)
+    path = tmp_path / "boom.toml"
+    path.write_text(f'[campaign]\nname = "b"\nkind = "sweep"\n\n[plant]\nmodel = "{name}:model"\n\n{STEP}')
+    args = [command, str(path)] + (["--out", str(tmp_path / "out")] if command == "run" else [])
+    capsys.readouterr()
+    assert cli.main(args) == cli.EXIT_BAD_INPUT
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and f"{path}: plant.model='{name}:model': {text}" in err, err
+    assert not (tmp_path / "out").exists() and "resume" not in err
