@@ -27,7 +27,11 @@ returns (a sleep, an endless loop): the command exits with that code, or waits.
 
 The files a model loads are fingerprinted (:mod:`campaigns.model_files`) and recorded as
 ``[plant.files]``: an edited module or a replaced ``.npz``/``.mat`` file is another spec
-(another spec hash, other chunk names), so ``--resume`` never reuses its results.
+(another spec hash, other chunk names), so ``--resume`` never reuses its results. One
+process imports a module once (Python's import cache) and loads a model once: an edit takes
+effect in the next command (each ``wc-campaign`` command is a new process), and a worker
+that finds a file changed since the spec was read refuses it (``[plant.files]`` travels
+with the spec).
 
 Every bad reference is a :class:`~campaigns.spec.SpecError` naming the key and the value:
 a module or function that cannot be imported, a missing or misspelt signal, inconsistent
