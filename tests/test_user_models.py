@@ -334,3 +334,21 @@ def test_whatever_a_model_module_raises_or_exits_with_is_one_line(tmp_path, caps
     out, err = capsys.readouterr()
     assert err.count("\n") == 1 and f"{path}: plant.model='{name}:model': {text}" in err, err
     assert not (tmp_path / "out").exists() and "resume" not in err
+
+
+def test_a_worker_refuses_a_model_file_changed_since_the_spec_was_read(tmp_path):
+    import pickle
+    import subprocess
+    import sys
+
+    plant, change = _changed_model_case(tmp_path, "module")
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    spec = load_spec(tmp_path / "spec.toml")
+    change()
+    # What a worker process does with the pickled spec: import the model anew and compare its files.
+    worker = "import pickle, sys\nfrom campaigns.user_models import load_plant_model\n" \
+             "load_plant_model(pickle.loads(sys.stdin.buffer.read()))\n"
+    done = subprocess.run([sys.executable, "-c", worker], input=pickle.dumps(spec.plant), capture_output=True,
+                          timeout=120)
+    assert done.returncode == 1 and b"SpecError: files.inertia.py=" in done.stderr
+    assert b"the file has changed" in done.stderr
