@@ -40,12 +40,29 @@ from functools import lru_cache
 from importlib.metadata import packages_distributions
 from pathlib import Path
 
-__all__ = ["file_sha256", "import_root", "model_file_hashes", "module_sources"]
+__all__ = ["file_sha256", "file_signature", "import_root", "model_file_hashes", "module_sources"]
 
 
 def file_sha256(data: bytes) -> str:
     """Hex SHA-256 of a file's bytes (the fingerprint recorded in ``[plant.files]``)."""
     return hashlib.sha256(data).hexdigest()
+
+
+def file_signature(paths: tuple[Path, ...]) -> tuple:
+    """What ``os.stat`` says of each file (size, modification time, inode; None if gone).
+
+    Cheap enough to ask on every use of a loaded model: a different signature means a file
+    was edited, replaced or removed since it was read, and the model must be loaded again.
+    """
+    out = []
+    for path in paths:
+        try:
+            st = path.stat()
+        except OSError:
+            out.append((str(path), None))
+            continue
+        out.append((str(path), st.st_size, st.st_mtime_ns, st.st_ino))
+    return tuple(out)
 
 
 def import_root(module: str, base_dir: str | Path) -> Path:

@@ -27,11 +27,10 @@ returns (a sleep, an endless loop): the command exits with that code, or waits.
 
 The files a model loads are fingerprinted (:mod:`campaigns.model_files`) and recorded as
 ``[plant.files]``: an edited module or a replaced ``.npz``/``.mat`` file is another spec
-(another spec hash, other chunk names), so ``--resume`` never reuses its results. One
-process imports a module once (Python's import cache) and loads a model once: an edit takes
-effect in the next command (each ``wc-campaign`` command is a new process), and a worker
-that finds a file changed since the spec was read refuses it (``[plant.files]`` travels
-with the spec).
+(another spec hash, other chunk names), so ``--resume`` never reuses its results. A
+process loads a model again when its files changed on disk (a module named like one it
+imported from another folder, or with other content, is imported anew); a worker that finds
+a file changed since the spec was read refuses it (``[plant.files]`` travels with the spec).
 
 Every bad reference is a :class:`~campaigns.spec.SpecError` naming the key and the value:
 a module or function that cannot be imported, a missing or misspelt signal, inconsistent
@@ -60,7 +59,7 @@ from controllers import (DOBC, ClosedLoop, ControllerError, PlantType, QFilter, 
                          rename_signals)
 
 from ._values import SpecError
-from .model_files import import_root, model_file_hashes, module_sources
+from .model_files import file_signature, import_root, model_file_hashes, module_sources
 
 __all__ = ["HARNESS_SIGNALS", "MODEL_SUFFIXES", "LoadedModel", "load_plant_model"]
 
@@ -78,13 +77,16 @@ class LoadedModel:
     """A user model resolved: its system (harness names), DOBC nominal model and plant record.
 
     ``files`` are the files the model loaded, as ``(path, sha256)`` sorted by path
-    (:func:`campaigns.model_files.model_file_hashes`).
+    (:func:`campaigns.model_files.model_file_hashes`); ``paths`` the same files on disk and
+    ``signature`` what ``os.stat`` said of them when they were read.
     """
 
     system: ct.StateSpace
     nominal: ct.TransferFunction | None
     plant_type: PlantType
     files: tuple[tuple[str, str], ...] = ()
+    paths: tuple[Path, ...] = ()
+    signature: tuple = ()
 
     @property
     def closed(self) -> bool:
@@ -122,15 +124,49 @@ def _user_code(what: str, key: str, ref: str):
             signal.signal(signal.SIGINT, previous)
 
 
-def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes]]:
-    """The function a reference names, and the sources of its module (:mod:`campaigns.model_files`)."""
+_IMPORTED: dict[str, tuple[Path, tuple[tuple[str, str], ...]]] = {}
+"""Top-level module name → (import root, fingerprints of its sources) when :func:`_import` imported it."""
+
+_OWNED: set[str] = set()
+"""Top-level module names that first entered ``sys.modules`` during a model import (the ones it may drop)."""
+
+
+def _forget_stale(module: str, root: Path, sources: dict[str, bytes]) -> None:
+    """Drop from ``sys.modules`` a model package imported from another folder or with other content.
+
+    Python's import cache would otherwise hand back the first module of that name this
+    process imported: another spec's ``mine.py``, or ``mine.py`` before an edit.
+    """
+    top = module.split(".")[0]
+    digest = (root, model_file_hashes(sources))
+    if not sources or _IMPORTED.get(top) == digest:
+        return
+    # Only modules a model import brought in: never one this project or its caller imported itself.
+    tops = ({rel.split("/")[0].removesuffix(".py") for rel in sources} | {top}) & _OWNED
+    for name in [n for n in sys.modules if n.split(".")[0] in tops]:
+        del sys.modules[name]
+    importlib.invalidate_caches()
+    _IMPORTED[top] = digest
+
+
+def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes], Path]:
+    """The function a reference names, the sources of its module (:mod:`campaigns.model_files`) and its import root."""
     if not _REFERENCE.match(ref):
         raise SpecError("must be 'package.module:function' or a .npz/.mat file", key=key, value=ref)
     module, func = ref.split(":")
     root = import_root(module, base_dir)
+    try:
+        sources = module_sources(module, root)
+    except OSError as exc:
+        raise SpecError(f"cannot read the sources of {module!r} ({exc})", key=key, value=ref) from None
+    _forget_stale(module, root, sources)
     added = str(root) not in sys.path
     if added:
         sys.path.insert(0, str(root))
+    # No __pycache__ in the user's folder: a bytecode file is trusted on the source's mtime in whole
+    # seconds and its size, so an edit within the second of an import would run the old code.
+    writes_bytecode, sys.dont_write_bytecode = sys.dont_write_bytecode, True
+    loaded = {n.split(".")[0] for n in sys.modules}
     try:
         with _user_code(f"importing {module!r}", key, ref):
             mod = importlib.import_module(module)
@@ -141,16 +177,14 @@ def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes]
     except (TypeError, ValueError) as exc:
         raise SpecError(f"importing {module!r} raised {type(exc).__name__}: {exc}", key=key, value=ref) from None
     finally:
+        _OWNED.update({n.split(".")[0] for n in sys.modules} - loaded)
+        sys.dont_write_bytecode = writes_bytecode
         if added:
             sys.path.remove(str(root))
     fn = getattr(mod, func, None)
     if not callable(fn):
         raise SpecError(f"module {module!r} has no function {func!r}", key=key, value=ref)
-    try:
-        sources = module_sources(module, root)
-    except OSError as exc:
-        raise SpecError(f"cannot read the sources of {module!r} ({exc})", key=key, value=ref) from None
-    return fn, sources
+    return fn, sources, root
 
 
 def _call(fn, ref: str, key: str, params: dict) -> ct.StateSpace:
@@ -227,13 +261,14 @@ def _clean_tf(g: ct.TransferFunction) -> ct.TransferFunction:
 
 
 def _nominal(model: str, nominal: str | None, params: dict, base_dir: str, fn, system: ct.StateSpace,
-             files: dict[str, bytes]) -> ct.TransferFunction | None:
+             files: dict[str, bytes], paths: list[Path]) -> ct.TransferFunction | None:
     """DOBC's nominal model u → df (None for a closed loop); the files a ``nominal`` module loads join ``files``."""
     if "u" not in system.input_labels:
         return None
     if nominal is not None:
-        nominal_fn, sources = _import(nominal, "nominal", base_dir)
+        nominal_fn, sources, root = _import(nominal, "nominal", base_dir)
         files.update(sources)
+        paths += [root / rel for rel in sources]
         g = _call(nominal_fn, nominal, "nominal", params)
     elif fn is not None and callable(getattr(fn, "nominal", None)):
         g = _call(fn.nominal, model, "model", params)
@@ -264,15 +299,21 @@ def _model_type(system: ct.StateSpace, nominal) -> PlantType:
 
 
 @lru_cache(maxsize=32)
-def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, base_dir: str) -> LoadedModel:
+def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, base_dir: str,
+          generation: int) -> LoadedModel:
+    # generation: how often this model's files were seen to change in this process (a cache key only).
     fn = None
     if Path(model).suffix in MODEL_SUFFIXES:
         if parameters:
             raise SpecError("a model file takes no [plant.parameters]", key="parameters", value=dict(parameters))
+        paths = [Path(base_dir) / model]
+        signature = file_signature(tuple(paths))
         raw, data = _read_file(model, base_dir)
         files = {Path(model).as_posix(): data}
     else:
-        fn, files = _import(model, "model", base_dir)
+        fn, files, root = _import(model, "model", base_dir)
+        paths = [root / rel for rel in files]
+        signature = file_signature(tuple(paths))
         raw = _call(fn, model, "model", dict(parameters))
     try:
         system = rename_signals(raw, dict(signals))
@@ -285,14 +326,23 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
                         key="signals.df", value=None)
     if len(system.input_labels) - ("u" in system.input_labels) < 1:
         raise SpecError("the model has no disturbance input besides 'u'", key="model", value=model)
-    nom = _nominal(model, nominal, dict(parameters), base_dir, fn, system, files)
+    n_model = len(paths)
+    nom = _nominal(model, nominal, dict(parameters), base_dir, fn, system, files, paths)
+    signature += file_signature(tuple(paths[n_model:]))
     if nom is not None and relative_degree(nom) < 0:
         raise SpecError("the DOBC nominal model is improper", key="nominal", value=nominal or model)
-    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files))
+    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files), tuple(paths), signature)
+
+
+_GENERATION: dict[tuple, int] = {}
+"""(model, nominal, folder) → how often its files were seen to change in this process."""
 
 
 def load_plant_model(plant) -> LoadedModel:
-    """The resolved model of a :class:`~campaigns.plant_spec.PlantSpec` in model form (cached per process).
+    """The resolved model of a :class:`~campaigns.plant_spec.PlantSpec` in model form.
+
+    Cached per process while its files stay as they were read (:func:`~campaigns.model_files.file_signature`);
+    an edited module or a replaced file is imported or read again.
 
     Raises
     ------
@@ -302,7 +352,12 @@ def load_plant_model(plant) -> LoadedModel:
         process imports the model again).
     """
     params = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in plant.parameters)
-    loaded = _load(plant.model, plant.signals, params, plant.nominal, plant.base_dir)
+    args = (plant.model, plant.signals, params, plant.nominal, plant.base_dir)
+    key = (plant.model, plant.nominal, plant.base_dir)
+    loaded = _load(*args, _GENERATION.get(key, 0))
+    if file_signature(loaded.paths) != loaded.signature:  # edited since it was loaded: load it again
+        _GENERATION[key] = _GENERATION.get(key, 0) + 1
+        loaded = _load(*args, _GENERATION[key])
     if plant.files and plant.files != loaded.files:
         _refuse_changed(dict(plant.files), dict(loaded.files))
     return loaded

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from campaigns import cli
 from campaigns.scenarios import plan, run_chunk
-from campaigns.spec import load_spec, parse_spec
+from campaigns.spec import SpecError, load_spec, parse_spec, spec_to_dict
+from campaigns.user_models import load_plant_model
 from controllers import lfc_dobc, lfc_loop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -185,15 +186,6 @@ def closed_loop():
 STEP = '[[sources]]\nname = "step"\ntype = "steps"\ndP_L = 0.1\n'
 
 
-def _wc(*args: str, cwd: Path):
-    import subprocess
-    import sys
-
-    # A new process per command, as a user runs them: nothing of an earlier import is cached.
-    return subprocess.run([sys.executable, "-m", "campaigns", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300)
-
-
 def _peak(folder: Path) -> float:
     import pandas as pd
 
@@ -206,7 +198,8 @@ def _changed_model_case(tmp_path: Path, kind: str):
         (tmp_path / "mine.py").write_text(HELPED)
         (tmp_path / "inertia.py").write_text("H = 1.0\n")
         plant = 'model = "mine:closed_loop"'
-        return plant, lambda: (tmp_path / "inertia.py").write_text("H = 2.0\n")
+        # Another size too: a change of content alone within one clock tick would leave the file's stat as it was.
+        return plant, lambda: (tmp_path / "inertia.py").write_text("H = 2.000\n")
     from scipy.io import savemat
 
     def save(h: float) -> None:
@@ -222,45 +215,62 @@ def _changed_model_case(tmp_path: Path, kind: str):
     return 'model = "loop.mat"', lambda: save(2.0)
 
 
+def _builtin_step_peak(h: float) -> float:
+    """The DOBC row of the built-in LFC loop at inertia ``h`` under the STEP source (the independent value)."""
+    doc = {"campaign": {"name": "b", "kind": "sweep"}, "plant": {"preset": "APPENDIX_A_LFC", "H": h},
+           "controllers": [{"name": "Integral", "type": "integral", "K_i": 0.2},
+                           {"name": "DOBC", "type": "dobc", "base": "Integral", "q_order": 3, "q_lambda": 0.01}],
+           "sources": [{"name": "step", "type": "steps", "dP_L": 0.1}]}
+    return {r["controller"]: r["df_max"] for r in _rows(parse_spec(doc))}["DOBC"]
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    capsys.readouterr()
+    code = cli.main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
 @pytest.mark.parametrize("kind", ["module", "mat"])
-def test_a_changed_model_file_is_another_spec_and_never_resumed(tmp_path, kind):
+def test_a_changed_model_file_is_another_spec_and_never_resumed(tmp_path, capsys, monkeypatch, kind):
     plant, change = _changed_model_case(tmp_path, kind)
     (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    monkeypatch.chdir(tmp_path)
     run = ("run", "spec.toml", "--workers", "1", "--quiet", "--out")
-    first = _wc(*run, "out", cwd=tmp_path)
-    assert first.returncode == 0, first.stderr
+    assert _cli(capsys, *run, "out")[0] == 0
     before = _peak(tmp_path / "out")
-    unchanged = _wc(*run, "out", "--resume", cwd=tmp_path)
-    assert unchanged.returncode == 0 and "0 chunks computed, 1 chunks resumed" in unchanged.stdout, unchanged
+    # 10 significant digits in results.csv: 1e-9 relative.
+    assert before == pytest.approx(_builtin_step_peak(1.0), rel=1e-9)
+    code, out, _ = _cli(capsys, *run, "out", "--resume")
+    assert code == 0 and "0 chunks computed, 1 chunks resumed" in out, out
     change()
     # The edit changes the spec hash: --resume meets another spec's results and keeps them, in one line.
-    resumed = _wc(*run, "out", "--resume", cwd=tmp_path)
-    assert resumed.returncode == 2 and resumed.stderr.count("\n") == 1 and "another spec" in resumed.stderr, resumed
+    code, _, err = _cli(capsys, *run, "out", "--resume")
+    assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1 and "another spec" in err, err
     assert _peak(tmp_path / "out") == before
-    forced = _wc(*run, "out", "--force", cwd=tmp_path)
-    assert forced.returncode == 0 and "1 chunks computed)" in forced.stdout, forced
-    fresh = _wc(*run, "fresh", cwd=tmp_path)
-    assert fresh.returncode == 0, fresh.stderr
-    # Twice the inertia damps the frequency peak: the recomputed row is the edited model's, as a fresh run's.
-    assert _peak(tmp_path / "out") == _peak(tmp_path / "fresh") < 0.9 * before
+    code, out, _ = _cli(capsys, *run, "out", "--force")
+    assert code == 0 and "1 chunks computed)" in out, out
+    # Twice the inertia: the recomputed row is the edited model's, as the built-in plant with H = 2 gives it.
+    assert _peak(tmp_path / "out") == pytest.approx(_builtin_step_peak(2.0), rel=1e-9)
+    assert _peak(tmp_path / "out") < 0.9 * before
     import json
 
     files = json.loads((tmp_path / "out" / "manifest.json").read_text())["spec"]["plant"]["files"]
-    expected = ["inertia.py", "mine.py"] if kind == "module" else ["loop.mat"]
-    assert sorted(files) == expected
+    assert sorted(files) == (["inertia.py", "mine.py"] if kind == "module" else ["loop.mat"])
 
 
-def test_a_spec_pinning_files_refuses_other_content(tmp_path):
+def test_a_spec_pinning_files_refuses_other_content(tmp_path, capsys, monkeypatch):
     plant, change = _changed_model_case(tmp_path, "module")
     (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
-    shown = _wc("show", "spec.toml", cwd=tmp_path)
-    assert shown.returncode == 0 and '"inertia.py" = "' in shown.stdout, shown.stderr
-    (tmp_path / "pinned.toml").write_text(shown.stdout)
-    assert _wc("validate", "pinned.toml", cwd=tmp_path).returncode == 0
+    monkeypatch.chdir(tmp_path)
+    code, shown, _ = _cli(capsys, "show", "spec.toml")
+    assert code == 0 and '"inertia.py" = "' in shown
+    (tmp_path / "pinned.toml").write_text(shown)
+    assert _cli(capsys, "validate", "pinned.toml")[0] == 0
     change()
-    bad = _wc("validate", "pinned.toml", cwd=tmp_path)
-    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
-    assert "pinned.toml: plant.files.inertia.py=" in bad.stderr and "the file has changed" in bad.stderr
+    code, _, err = _cli(capsys, "validate", "pinned.toml")
+    assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1, err
+    assert "pinned.toml: plant.files.inertia.py=" in err and "the file has changed" in err
 
 
 # --------------------------------------------------------------------------- unstable points are rows
@@ -352,3 +362,22 @@ def test_a_worker_refuses_a_model_file_changed_since_the_spec_was_read(tmp_path)
                           timeout=120)
     assert done.returncode == 1 and b"SpecError: files.inertia.py=" in done.stderr
     assert b"the file has changed" in done.stderr
+
+
+@pytest.mark.parametrize("kind", ["module", "mat"])
+def test_one_process_loads_an_edited_model_again(tmp_path, kind):
+    plant, change = _changed_model_case(tmp_path, kind)
+    path = tmp_path / "spec.toml"
+    path.write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    before = load_spec(path)
+    (row_before,) = _rows(before)
+    change()
+    after = load_spec(path)
+    (row_after,) = _rows(after)
+    assert after.plant.files != before.plant.files and spec_to_dict(after) != spec_to_dict(before)
+    # Same process, edited file: the H = 2 loop, exactly as the built-in plant with H = 2 gives it.
+    builtin = _builtin_step_peak(2.0)
+    # The module case is the built-in loop's own matrices (exact); the .mat holds them in float64 (exact too).
+    assert row_after["df_max"] == pytest.approx(builtin, rel=1e-12) and row_after["df_max"] < 0.9 * row_before["df_max"]
+    with pytest.raises(SpecError, match=r"^files\..*: the file has changed"):
+        load_plant_model(before.plant)  # the old spec object names content that is gone
