@@ -10,7 +10,7 @@ per concern::
     [campaign]            name, description, kind ("sweep" | "stress" | "paper"), seed
     [plant]               preset (APPENDIX_A_LFC | APPENDIX_A_AVR | PAPER_LAB) + parameter overrides,
                           or model = "module:function" | "file.npz" | "file.mat" (+ [plant.signals],
-                          [plant.parameters], nominal)
+                          [plant.parameters], nominal, [plant.files] = sha256 of every file it loads)
     [loop]                dt [s], delay [s], horizon [s], settling_band [-]
     [[controllers]]       name, type ("integral" | "pid" | "dobc") and its gains
     [[sources]]           name, type ("steps" | "noise" | "worstcase") and its parameters
