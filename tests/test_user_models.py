@@ -381,3 +381,21 @@ def test_one_process_loads_an_edited_model_again(tmp_path, kind):
     assert row_after["df_max"] == pytest.approx(builtin, rel=1e-12) and row_after["df_max"] < 0.9 * row_before["df_max"]
     with pytest.raises(SpecError, match=r"^files\..*: the file has changed"):
         load_plant_model(before.plant)  # the old spec object names content that is gone
+
+
+def test_a_nominal_module_is_fingerprinted_with_the_plant(tmp_path):
+    import hashlib
+
+    (tmp_path / "first_order.py").write_text(
+        "import control as ct\n\n\ndef plant():\n"
+        "    return ct.ss([[-1.0]], [[1.0, 1.0, 1.0]], [[1.0]], [[0.0, 0.0, 0.0]], inputs=['dP_pv', 'dP_L', 'u'],"
+        " outputs=['df'])\n")
+    (tmp_path / "nominal_model.py").write_text("import control as ct\n\n\ndef g():\n    return ct.tf([1.0], [1.0, 1.0])\n")
+    path = tmp_path / "open.toml"
+    path.write_text('[campaign]\nname = "o"\nkind = "sweep"\n\n[plant]\nmodel = "first_order:plant"\n'
+                    'nominal = "nominal_model:g"\n\n[[controllers]]\nname = "Integral"\ntype = "integral"\nK_i = 0.2\n\n'
+                    '[[controllers]]\nname = "DOBC"\ntype = "dobc"\nbase = "Integral"\nq_order = 1\nq_lambda = 0.05\n\n'
+                    + STEP)
+    files = dict(load_spec(path).plant.files)
+    assert files == {name: hashlib.sha256((tmp_path / name).read_bytes()).hexdigest()
+                     for name in ("first_order.py", "nominal_model.py")}
