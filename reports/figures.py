@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import html
 import io
+import math
 import re
 import warnings
 from collections.abc import Callable, Iterable
@@ -39,9 +40,12 @@ from .units import axis_label  # noqa: E402
 
 __all__ = [
     "FIGURE_WIDTH",
+    "THIN_WIDTH_PX",
     "PALETTE",
     "SET_COLORS",
     "figure_to_svg",
+    "compact_path",
+    "thin_trace",
     "controller_colors",
     "signal_columns",
     "frequency_response_svg",
@@ -89,9 +93,10 @@ RC_PARAMS: dict[str, object] = {
     "lines.linewidth": 1.4,
 }
 
-# Points kept per plotted series: enough to look exact at report width while a
-# 20 001-sample trace does not make a multi-megabyte page.
-_MAX_POINTS = 2000
+#: Width [px] of the figure whose pixel columns a plotted trace is thinned to (min and max per
+#: column, :func:`thin_trace`): wider than the report's 1104 px text column, so a browser zoomed
+#: by 15 % still shows every extreme, while a 20 001-sample trace does not make a multi-megabyte page.
+THIN_WIDTH_PX = 1280
 
 _PROLOGUE = re.compile(r"\A.*?(?=<svg\b)", re.S)
 _METADATA = re.compile(r"\s*<metadata>.*?</metadata>", re.S)
@@ -107,6 +112,9 @@ _SIZE = re.compile(r'(?<=<svg) width="[^"]*" height="[^"]*"')
 # six that matplotlib writes add ~15 % to a page of small multiples.
 _PATH = re.compile(r'(?<= d=")[^"]*')
 _DIGITS = re.compile(r"(\d\.\d)\d+")
+_PATH_TOKEN = re.compile(r"[MLQCZz]|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+# Coordinates per segment of each path command matplotlib writes.
+_PATH_ARITY = {"M": 1, "L": 1, "Q": 2, "C": 3}
 
 
 def _label(text: object) -> str:
@@ -147,11 +155,100 @@ def figure_to_svg(fig: Figure, key: str, title: str = "") -> str:
     svg = _ID.sub(lambda m: f'id="{key}-{m.group(1)}"', svg)
     svg = _HREF.sub(lambda m: f'{m.group(1)}="#{key}-{m.group(2)}"', svg)
     svg = _URL.sub(lambda m: f"url(#{key}-{m.group(1)})", svg)
-    svg = _PATH.sub(lambda m: _DIGITS.sub(r"\1", m.group(0)), svg)
+    svg = _PATH.sub(lambda m: _compact_or_keep(_DIGITS.sub(r"\1", m.group(0))), svg)
     # Scale to the text column: width from CSS, height from the viewBox's aspect ratio.
     svg = _SIZE.sub("", svg, count=1)
     aria = html.escape(title, quote=True)
     return svg.replace("<svg ", f'<svg role="img" aria-label="{aria}" ', 1).strip() + "\n"
+
+
+def _tenths(value: int) -> str:
+    """An integer count of 0.1 pt as the shortest SVG number: 12 -> "1.2", -3 -> "-.3", 40 -> "4"."""
+    sign, (whole, tenth) = "-" if value < 0 else "", divmod(abs(value), 10)
+    if not tenth:
+        return f"{sign}{whole}"
+    return f"{sign}{whole or ''}.{tenth}"
+
+
+def _join(numbers: list[str]) -> str:
+    """SVG numbers in a row: a separator only where the next one does not start with "-" or "."
+    after a number that already has a ".", as the path grammar allows."""
+    out = numbers[0]
+    for prev, num in zip(numbers, numbers[1:]):
+        out += num if num[0] == "-" or (num[0] == "." and "." in prev) else " " + num
+    return out
+
+
+def compact_path(d: str) -> str:
+    """The same path in relative commands with horizontal and vertical segments as ``h``/``v``.
+
+    Matplotlib writes every vertex as ``L 469.3 406.5`` on its own line; a held (step) trace of
+    200 periods is then mostly repeated coordinates. Relative offsets of the 0.1 pt grid the
+    coordinates are rounded to are exact integers of tenths, so the drawn path is the same point
+    for point, at about a quarter of the size.
+
+    Parameters
+    ----------
+    d : str
+        Path data of commands ``M``, ``L``, ``Q``, ``C`` (absolute) and ``z``, whose numbers
+        have at most one decimal.
+
+    Returns
+    -------
+    str
+        Equivalent path data.
+
+    Raises
+    ------
+    ValueError
+        For another command, a number with more than one decimal or a missing coordinate.
+    """
+    tokens = _PATH_TOKEN.findall(d)
+    if "".join(tokens) != re.sub(r"\s+", "", d):
+        raise ValueError(f"d={d[:60]!r}: only M, L, Q, C and z commands are compacted")
+    out: list[str] = []
+    x = y = start_x = start_y = 0
+    i = 0
+    while i < len(tokens):
+        cmd = tokens[i]
+        i += 1
+        if cmd in "Zz":
+            out.append("z")
+            x, y = start_x, start_y
+            continue
+        if cmd not in _PATH_ARITY:
+            raise ValueError(f"d={d[:60]!r}: command={cmd!r} must be one of M, L, Q, C, z")
+        pts = []
+        for _ in range(_PATH_ARITY[cmd]):
+            try:
+                px, py = (round(float(tokens[i + k]) * 10) for k in (0, 1))
+            except (IndexError, ValueError):
+                raise ValueError(f"d={d[:60]!r}: {cmd} needs {2 * _PATH_ARITY[cmd]} numbers") from None
+            if any(abs(float(tokens[i + k]) * 10 - round(float(tokens[i + k]) * 10)) > 1e-6 for k in (0, 1)):
+                raise ValueError(f"d={d[:60]!r}: number={tokens[i]!r} has more than one decimal")
+            pts.append((px, py))
+            i += 2
+        ex, ey = pts[-1]
+        if cmd == "M":
+            out.append("m" + _join([_tenths(ex - x), _tenths(ey - y)]))
+            start_x, start_y = ex, ey
+        elif cmd == "L" and ey == y:
+            out.append("h" + _tenths(ex - x))
+        elif cmd == "L" and ex == x:
+            out.append("v" + _tenths(ey - y))
+        else:
+            out.append(cmd.lower() + _join([_tenths(c - o) for px, py in pts for c, o in ((px, x), (py, y))]))
+        x, y = ex, ey
+    return "".join(out)
+
+
+def _compact_or_keep(d: str) -> str:
+    # A path :func:`compact_path` does not cover (a command or number matplotlib has not been
+    # seen to write) is kept as written: it is valid SVG, only larger.
+    try:
+        return compact_path(d)
+    except ValueError:
+        return d
 
 
 def _report_style(func: Callable[..., str | None]) -> Callable[..., str | None]:
@@ -222,30 +319,68 @@ def _plain_log_y(ax) -> None:
     ax.yaxis.set_minor_formatter(plain)
 
 
-def _decimate(x: np.ndarray, y: np.ndarray, max_points: int = _MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """Keep each bucket's min and max so peaks survive the thinning."""
-    n = len(x)
-    if n <= max_points:
+def thin_trace(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """The samples a plot ``columns`` pixels wide can show: min and max of each pixel column.
+
+    A plain stride would drop a peak between two kept samples; keeping each column's extremes
+    (and the first and last sample) draws the same ink at that width, and the largest and
+    smallest plotted values are exactly those of the trace.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Abscissae, non-decreasing and finite (time [s]).
+    y : numpy.ndarray
+        Values, same length; NaN marks a gap, and one NaN per column keeps it a gap.
+    columns : int
+        Pixel columns across ``[x[0], x[-1]]``, at least 1.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The kept ``(x, y)``, in their original order; the input itself when it has no more
+        than two samples per column.
+
+    Raises
+    ------
+    ValueError
+        If the lengths differ, ``x`` is not finite and non-decreasing, or ``columns < 1``.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"x.shape={x.shape}, y.shape={y.shape}: must be equal and 1-D")
+    if not (isinstance(columns, (int, np.integer)) and columns >= 1):
+        raise ValueError(f"columns={columns!r}: must be an integer >= 1")
+    if len(x) <= 2 * columns:
         return x, y
-    edges = np.linspace(0, n, max_points // 2 + 1).astype(int)
+    if not np.isfinite(x).all() or (np.diff(x) < 0).any():
+        raise ValueError("x: must be finite and non-decreasing")
+    span = x[-1] - x[0]
+    col = np.minimum((x - x[0]) * (columns / span), columns - 1).astype(np.int64) if span > 0 else np.zeros(len(x), np.int64)
+    first = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
     finite = np.isfinite(y)
-    keep = [0, n - 1]
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        ok = finite[a:b]
-        if not ok.any():
-            keep.append(a)
-            continue
-        seg = y[a:b]
-        keep.append(a + int(np.argmin(np.where(ok, seg, np.inf))))
-        keep.append(a + int(np.argmax(np.where(ok, seg, -np.inf))))
-    idx = np.unique(keep)
+    keep = [np.array([0, len(x) - 1]), np.flatnonzero(~finite & np.r_[True, finite[:-1]])]
+    for fill, pick in ((np.inf, np.minimum), (-np.inf, np.maximum)):
+        masked = np.where(finite, y, fill)
+        extreme = pick.reduceat(masked, first)
+        hit = (masked == np.repeat(extreme, np.diff(np.r_[first, len(x)]))) & finite
+        idx = np.flatnonzero(hit)
+        keep.append(idx[np.r_[True, col[idx[1:]] != col[idx[:-1]]]] if idx.size else idx)
+    idx = np.unique(np.concatenate(keep))
     return x[idx], y[idx]
 
 
-def _plot(ax, x: Iterable, y: Iterable, max_points: int = _MAX_POINTS, **kwargs) -> None:
-    xs = np.asarray(x, dtype=float)
-    ys = np.asarray(y, dtype=float)
-    ax.plot(*_decimate(xs, ys, max_points), **kwargs)
+def _columns(ax) -> int:
+    """Pixel columns of an axes in a :data:`THIN_WIDTH_PX` figure: its share of the figure width
+    (an upper bound on its drawn width, known before any layout runs)."""
+    spec = ax.get_subplotspec()
+    ratios = spec.get_gridspec().get_width_ratios() or [1.0] * spec.get_gridspec().ncols
+    share = sum(ratios[c] for c in spec.colspan) / sum(ratios)
+    return max(1, math.ceil(THIN_WIDTH_PX * share))
+
+
+def _plot(ax, x: Iterable, y: Iterable, **kwargs) -> None:
+    ax.plot(*thin_trace(np.asarray(x, dtype=float), np.asarray(y, dtype=float), _columns(ax)), **kwargs)
 
 
 def _legend_outside(fig: Figure, axes: Iterable, ncols: int | None = None,
@@ -574,10 +709,51 @@ def _mark_peak(ax, t: np.ndarray, y: np.ndarray, label: bool = True) -> None:
 
 
 def _held(starts: np.ndarray, values: np.ndarray, end: float) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise-constant samples as step-plot vertices from 0 s to ``end``."""
+    """Piecewise-constant samples as step-plot vertices from 0 s to ``end``.
+
+    A period holding the value of the one before adds no vertex to a ``steps-post`` line, so it
+    is left out: a bang-bang worst case of 190 periods has a few dozen switches.
+    """
     x = np.concatenate([[0.0], starts, [end]])
     y = np.concatenate([[0.0], values, [values[-1] if len(values) else 0.0]])
-    return x, y
+    inner = np.r_[False, (y[1:-1] == y[:-2]) | (np.isnan(y[1:-1]) & np.isnan(y[:-2])), False]
+    return x[~inner], y[~inner]
+
+
+def _light_axis(ax, which: str) -> None:
+    """Draw an unlabelled axis's grid lines and tick marks as two artists, and hide the axis.
+
+    Each matplotlib tick is five artists (grid line, two marks, two labels) that are created,
+    positioned and drawn one by one: in a grid of 32 small panels they are most of the drawing
+    time. A panel whose tick labels are hidden needs only the lines, at the positions of its
+    axis's own locator at the final limits, so they are those of the labelled panels of the
+    same scale. Call it once the limits are final.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.markers import TICKDOWN, TICKLEFT
+
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    lo, hi = sorted(ax.get_xlim() if which == "x" else ax.get_ylim())
+    slack = 1e-10 * max(hi - lo, 1e-300)
+    locs = [v for v in axis.get_majorticklocs() if lo - slack <= v <= hi + slack]
+    rc = matplotlib.rcParams
+    if which == "x":
+        transform, segments = ax.get_xaxis_transform(), [[(v, 0.0), (v, 1.0)] for v in locs]
+        marks = Line2D(locs, [0.0] * len(locs), marker=TICKDOWN)
+    else:
+        transform, segments = ax.get_yaxis_transform(), [[(0.0, v), (1.0, v)] for v in locs]
+        marks = Line2D([0.0] * len(locs), locs, marker=TICKLEFT)
+    zorder = axis.get_zorder()
+    if rc["axes.grid"] and rc["axes.grid.axis"] in ("both", which):
+        ax.add_collection(LineCollection(segments, transform=transform, colors=rc["grid.color"],
+                                         alpha=rc["grid.alpha"], linewidths=rc["grid.linewidth"],
+                                         linestyles=rc["grid.linestyle"], zorder=zorder), autolim=False)
+    marks.set(transform=transform, linestyle="none", color=rc[f"{which}tick.color"],
+              markersize=rc[f"{which}tick.major.size"], markeredgewidth=rc[f"{which}tick.major.width"],
+              clip_on=False, zorder=zorder)
+    ax.add_artist(marks)
+    axis.set_visible(False)
 
 
 @_report_style
@@ -629,7 +805,7 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
             x, y = _held(np.asarray(panel["starts"], dtype=float), np.asarray(values, dtype=float), panel["end"])
             ax.plot(x, y, drawstyle="steps-post", color=_CHANNEL_COLORS.get(name), linewidth=1.0,
                     label=axis_label(name))
-        ax.set_title(_label(panel["title"]), fontsize=9.5)
+        ax.set_title(_label(panel["title"]), fontsize=9.5, y=1.0)
         if col == 0:
             _label_axes(ax, None, "ΔP − P_f [p.u.]", i)
         if not has_df:
@@ -643,7 +819,7 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
         else:
             t = trace["t"].to_numpy(dtype=float)
             y = trace["df"].to_numpy(dtype=float)
-            _plot(ax_df, t, y, max_points=400, color="black", linewidth=1.0, label="Δf")
+            _plot(ax_df, t, y, color="black", linewidth=1.0, label="Δf")
             _mark_peak(ax_df, t, y, label=False)
         if col == 0:
             _label_axes(ax_df, None, "Δf [Hz]", 100 + i)
@@ -654,8 +830,12 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
     for j, ax in enumerate(bottom):
         _label_axes(ax, "t [s]", None, 200 + j)
     for ax in in_axes + df_axes:
+        # One y scale per row kind: the first column is labelled; only the bottom panel of a
+        # column labels the shared x axis.
         if ax.get_subplotspec().colspan.start > 0:
-            ax.tick_params(labelleft=False)  # one y scale per row kind: label the first column only
+            _light_axis(ax, "y")
+        if ax not in bottom:
+            _light_axis(ax, "x")
     fig.suptitle(_label(title), y=1 - 0.12 / height)
     _legend_outside(fig, in_axes[:1] + df_axes[:1], ncols=4, loc="outside lower center")
     return figure_to_svg(fig, key, title)

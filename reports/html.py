@@ -26,10 +26,14 @@ from . import figures, stress, tables, tidy
 from ._paths import safe_child, safe_name
 from .campaign import CampaignData, load_campaign, natural_key
 from .headline import build_headline
-from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon, worst_disturbance
+from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon, worst_disturbances
 from .units import metric_unit
 
-__all__ = ["render_report", "build_sections", "Section", "Block", "REPORT_NAME", "PAPER_TABLES"]
+__all__ = ["render_report", "build_sections", "Section", "Block", "Progress", "REPORT_NAME", "PAPER_TABLES"]
+
+#: Progress callback ``progress(done, total)``: figures drawn and to draw, the protocol of
+#: :func:`campaigns.runner.run_campaign`'s ``progress`` (a figure is the unit: one costs 0.1–1 s).
+Progress = Callable[[int, int], None]
 
 #: File name of the report inside the campaign folder.
 REPORT_NAME = "report.html"
@@ -76,21 +80,41 @@ class Section:
     collapsed: bool = False
 
 
+@dataclass(frozen=True, slots=True)
+class _PendingFigure:
+    """A figure planned while the sections are built and drawn after them, so that progress
+    knows how many there are."""
+
+    plot: Callable[..., str | None]
+    args: tuple
+    kwargs: dict[str, Any]
+
+    def draw(self) -> str | None:
+        return self.plot(*self.args, **self.kwargs)
+
+
 @dataclass(slots=True)
 class _Builder:
-    """Mutable state while sections are built: figure ids, used traces."""
+    """Mutable state while sections are built: figure ids, used traces, disturbances by worst case."""
 
     data: CampaignData
     max_rows: int
     worst_scenarios: int
     used: set[str] = field(default_factory=set)
     count: int = 0
+    _disturbances: dict | None = None
 
-    def figure(self, plot: Callable[..., str | None], *args: Any, caption: str, **kwargs: Any) -> Block | None:
-        """Call ``plot(*args, key, **kwargs)`` with a fresh key; ``None`` if it drew nothing."""
+    def figure(self, plot: Callable[..., str | None], *args: Any, caption: str, **kwargs: Any) -> Block:
+        """Plan ``plot(*args, key, **kwargs)`` with a fresh key; :func:`build_sections` draws it
+        and leaves the block out if it drew nothing."""
         self.count += 1
-        svg = plot(*args, f"fig{self.count}", **kwargs)
-        return None if svg is None else Block("figure", Markup(svg), caption)
+        return Block("figure", _PendingFigure(plot, (*args, f"fig{self.count}"), kwargs), caption)
+
+    def disturbance(self, test: str, controller: str, wset: str) -> tuple[list[float], dict[str, list[float]]] | None:
+        """One worst case's disturbance, see :func:`reports.robustness.worst_disturbances` (grouped once)."""
+        if self._disturbances is None:
+            self._disturbances = worst_disturbances(self.data.trajectories)
+        return self._disturbances.get((str(test), str(controller), str(wset)))
 
     def traces(self, pattern: str) -> Iterator[tuple[str, str, pd.DataFrame]]:
         """Traces whose stem fully matches ``pattern``, marked as used.
@@ -315,7 +339,7 @@ def _worstcase_panels(b: _Builder, controller: str, wset: str) -> tuple[list[dic
         trace = b.data.traces.get(stem)
         if trace is not None:
             b.used.add(stem)
-        found = worst_disturbance(b.data.trajectories, rec["test"], controller, wset)
+        found = b.disturbance(rec["test"], controller, wset)
         if found is None and trace is None:
             continue
         if found is None:
@@ -539,7 +563,33 @@ def _single_units(manifest: dict) -> dict[str, str] | None:
     return {k: v for k, v in units.items() if " | " not in str(v)} if isinstance(units, dict) else None
 
 
-def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: int = 5) -> list[Section]:
+def _draw_figures(sections: list[Section], progress: Progress | None) -> list[Section]:
+    """Draw every planned figure in report order, calling ``progress`` after each; blocks that drew
+    nothing are left out, and so are sections left without a block."""
+    total = sum(isinstance(block.value, _PendingFigure) for s in sections for block in s.blocks)
+    done = 0
+    if progress is not None:
+        progress(done, total)
+    out = []
+    for section in sections:
+        blocks = []
+        for block in section.blocks:
+            if isinstance(block.value, _PendingFigure):
+                svg = block.value.draw()
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+                if svg is None:
+                    continue
+                block = Block("figure", Markup(svg), block.caption)
+            blocks.append(block)
+        if blocks:
+            out.append(Section(section.id, section.title, tuple(blocks), section.collapsed))
+    return out
+
+
+def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: int = 5,
+                   progress: Progress | None = None) -> list[Section]:
     """Build the report sections that the folder's data supports.
 
     Parameters
@@ -550,6 +600,9 @@ def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: i
         Rows shown per summary table.
     worst_scenarios : int, optional
         Traces of at most this many worst scenarios are plotted (user campaigns).
+    progress : callable, optional
+        ``progress(done, total)``, figures drawn of all planned: once with ``done = 0`` when the
+        tables are built, then after every figure.
 
     Returns
     -------
@@ -560,7 +613,7 @@ def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: i
     makers = (_paper_summary, _table1, _table2, _table3, _table4, _hardware, _other_paper_tables,
               _worstcase_traces, _results_summary, _stress_summary, _stress_heatmap, _margins,
               _worst_scenarios, _tune, _benchmarks, _other_traces, _all_results, _provenance)
-    return [s for s in (make(b) for make in makers) if s is not None]
+    return _draw_figures([s for s in (make(b) for make in makers) if s is not None], progress)
 
 
 def _environment() -> Environment:
@@ -576,7 +629,8 @@ def _environment() -> Environment:
     )
 
 
-def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5) -> Path:
+def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5,
+                  progress: Progress | None = None) -> Path:
     """Write ``folder/report.html`` from the files of a finished campaign.
 
     Parameters
@@ -587,6 +641,9 @@ def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5)
         Rows shown per summary table; longer tables say how many were cut.
     worst_scenarios : int, optional
         Traces of at most this many worst scenarios are plotted.
+    progress : callable, optional
+        ``progress(done, total)`` in figures drawn, see :func:`build_sections` (the same
+        protocol as a campaign run's progress, so its progress bar can show it).
 
     Returns
     -------
@@ -600,7 +657,7 @@ def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5)
     """
     folder = Path(folder)
     data = load_campaign(folder)
-    sections = build_sections(data, max_rows=max_rows, worst_scenarios=worst_scenarios)
+    sections = build_sections(data, max_rows=max_rows, worst_scenarios=worst_scenarios, progress=progress)
     name = str(data.manifest.get("campaign", folder.name))
     page = _environment().get_template("report.html.j2").render(
         title=f"Campaign {name}",

@@ -29,6 +29,7 @@ __all__ = [
     "ordered_sets",
     "worst_per_set",
     "worst_disturbance",
+    "worst_disturbances",
 ]
 
 #: Relative excess of a certified bound over the attained peak below which the two agree to the
@@ -240,8 +241,31 @@ def worst_disturbance(trajectories: pd.DataFrame | None, test: str, controller: 
         return None
     mine = trajectories[(trajectories["test"] == test) & (trajectories["controller"] == controller)
                         & (trajectories["set"] == wset)]
-    if mine.empty:
-        return None
-    wide = mine.pivot_table(index="period_start_s", columns="channel", values="deviation_pu",
+    return None if mine.empty else _per_channel(mine)
+
+
+def worst_disturbances(trajectories: pd.DataFrame | None) -> dict[tuple[str, str, str],
+                                                                  tuple[list[float], dict[str, list[float]]]]:
+    """Every worst case's disturbance at once: :func:`worst_disturbance` for each key, in one pass.
+
+    Parameters
+    ----------
+    trajectories : pandas.DataFrame or None
+        ``test, controller, set, channel, period_start_s, deviation_pu`` rows.
+
+    Returns
+    -------
+    dict
+        ``(test, controller, set)`` (as str) -> what :func:`worst_disturbance` returns for it;
+        empty when the file is absent.
+    """
+    if trajectories is None or trajectories.empty:
+        return {}
+    groups = trajectories.groupby(["test", "controller", "set"], sort=False, dropna=False)
+    return {tuple(map(str, key)): _per_channel(group) for key, group in groups}
+
+
+def _per_channel(rows: pd.DataFrame) -> tuple[list[float], dict[str, list[float]]]:
+    wide = rows.pivot_table(index="period_start_s", columns="channel", values="deviation_pu",
                             aggfunc="first").sort_index()
     return wide.index.to_list(), {str(ch): wide[ch].to_list() for ch in wide.columns}
