@@ -125,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("report", help="render DIR/report.html from a finished campaign folder")
     rep.add_argument("folder", type=Path, help="campaign output folder")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
 
     res = sub.add_parser("show-results", help="print the worst cases of a finished campaign folder (verified)")
     res.add_argument("folder", type=Path, help="campaign output folder")
@@ -150,12 +151,16 @@ def _run(args: argparse.Namespace) -> int:
     from .progress import RichProgress
 
     progress = None if args.quiet else RichProgress(spec.name, unit)
-    from reports import render_report
+
+    def finalize(folder: Path) -> Path:
+        if progress is not None:
+            progress.close()  # one live display at a time: the run's bar ends before the report's
+        return _render_report(folder, spec.name, args.quiet)
 
     try:
         # The report is rendered beside the new results and swapped in with them.
         summary = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                               resume=args.resume, force=args.force, progress=progress, finalize=render_report)
+                               resume=args.resume, force=args.force, progress=progress, finalize=finalize)
     finally:
         if progress is not None:
             progress.close()
@@ -200,11 +205,29 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report(args: argparse.Namespace) -> int:
+def _render_report(folder: Path, name: str, quiet: bool) -> Path:
+    """``reports.render_report`` with a progress bar of the figures drawn on stderr (none if ``quiet``)."""
     from reports import render_report
 
+    from .progress import RichProgress
+
+    if quiet:
+        return render_report(folder)
+    bar = RichProgress(f"{name} report", "figures")
+
+    def step(done: int, total: int) -> None:
+        bar.work(done, total)
+        bar(done, total)
+
+    try:
+        return render_report(folder, progress=step)
+    finally:
+        bar.close()
+
+
+def _report(args: argparse.Namespace) -> int:
     Store(args.folder).verify()  # checksums and row counts against the manifest
-    path = render_report(args.folder)
+    path = _render_report(args.folder, args.folder.name, args.quiet)
     print(path)
     return 0
 

@@ -14,6 +14,8 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest_report import TESTS, XSS, write_paper_campaign, write_stress_campaign, write_user_campaign
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import reports
 from reports import ReportInputError, UnsafePathError, figures, render_report, safe_child, safe_name, tables
@@ -330,8 +332,167 @@ def test_long_trace_is_thinned_but_keeps_its_peak():
     y[12345] = 5.0
     svg = figures.frequency_response_svg(pd.DataFrame({"t": t, "DOBC:df": y}), "long", "k1")
     assert len(svg) < 200_000
-    xs, ys = figures._decimate(t, y)
-    assert len(xs) <= 2002 and ys.max() == 5.0 and ys.min() == y.min()
+    xs, ys = figures.thin_trace(t, y, figures.THIN_WIDTH_PX)
+    # min and max of each of the 1280 columns, plus the first and last sample
+    assert len(xs) <= 2 * figures.THIN_WIDTH_PX + 2 and ys.max() == 5.0 and ys.min() == y.min()
+
+
+def _column_extremes(x: np.ndarray, y: np.ndarray, columns: int) -> dict[int, tuple[float, float]]:
+    """Min and max per pixel column, by a plain loop (the independent reference)."""
+    out: dict[int, tuple[float, float]] = {}
+    for xi, yi in zip(x, y, strict=True):
+        if not np.isfinite(yi):
+            continue
+        c = min(int((xi - x[0]) * columns / (x[-1] - x[0])), columns - 1)
+        lo, hi = out.get(c, (np.inf, -np.inf))
+        out[c] = (min(lo, yi), max(hi, yi))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(3, 3000), columns=st.integers(1, 400), seed=st.integers(0, 2**32 - 1),
+       gaps=st.booleans())
+def test_thinned_trace_keeps_every_column_extreme_exactly(n, columns, seed, gaps):
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.uniform(0.0, 1.0, n))  # uneven, with ties of near-zero steps
+    y = rng.standard_normal(n) * rng.uniform(0.1, 10.0)
+    if gaps:
+        y[rng.integers(0, n, 5)] = np.nan
+    xs, ys = figures.thin_trace(x, y, columns)
+    # two per column, the first and last sample, and one NaN per gap
+    assert len(xs) == n if n <= 2 * columns else len(xs) <= 2 * columns + 2 + np.isnan(y).sum()
+    assert np.all(np.diff(xs) >= 0)
+    # every kept sample is a sample of the trace, and every column's extremes are kept exactly
+    # (so the plotted peak |y| is the true one, bit for bit)
+    assert set(zip(xs[np.isfinite(ys)], ys[np.isfinite(ys)])) <= set(zip(x, y))
+    assert _column_extremes(xs, ys, columns) == _column_extremes(x, y, columns)
+    ok = np.isfinite(y)
+    if ok.any():
+        assert np.nanmax(np.abs(ys)) == np.max(np.abs(y[ok]))
+    if gaps and n > 2 * columns:
+        assert np.isnan(ys).any()  # a gap stays a gap
+
+
+def test_every_thinned_trace_of_the_paper_folder_keeps_its_peak(tmp_path):
+    folder = write_paper_campaign(tmp_path / "p")
+    for path in sorted((folder / "traces").glob("*.csv")):
+        frame = pd.read_csv(path)
+        for col in frame.columns.drop("t"):
+            for columns in (figures.THIN_WIDTH_PX // 4, figures.THIN_WIDTH_PX):  # grid panel, full width
+                _, ys = figures.thin_trace(frame["t"].to_numpy(), frame[col].to_numpy(), columns)
+                assert np.nanmax(np.abs(ys)) == np.nanmax(np.abs(frame[col].to_numpy())), (path.name, col)
+
+
+@pytest.mark.parametrize("x, y, columns, match", [
+    ([0.0, 1.0], [0.0], 10, "shape"),
+    ([[0.0, 1.0]], [[0.0, 1.0]], 10, "1-D"),
+    ([0.0, 1.0, 2.0], [0.0, 1.0, 2.0], 0, "columns=0"),
+    ([0.0, 1.0, 2.0], [0.0, 1.0, 2.0], 2.5, "columns=2.5"),
+    ([0.0, 2.0, 1.0, 3.0, 4.0], [0.0] * 5, 1, "non-decreasing"),
+    ([0.0, np.nan, 1.0, 3.0, 4.0], [0.0] * 5, 1, "finite"),
+], ids=["length", "2-d", "zero-columns", "fractional-columns", "unsorted-x", "nan-x"])
+def test_thin_trace_rejects_bad_input(x, y, columns, match):
+    with pytest.raises(ValueError, match=match):
+        figures.thin_trace(np.asarray(x), np.asarray(y), columns)
+
+
+def _absolute_vertices(d: str) -> list[tuple[str, tuple[float, ...]]]:
+    """Absolute end points of each command of an SVG path (M/L/H/V/Q/C/Z, either case)."""
+    out, x, y, sx, sy = [], 0.0, 0.0, 0.0, 0.0
+    arity = {"m": 2, "l": 2, "h": 1, "v": 1, "q": 4, "c": 6, "z": 0}
+    for cmd, args in re.findall(r"([MLHVQCZmlhvqcz])([^MLHVQCZmlhvqcz]*)", d):
+        nums = [float(v) for v in re.findall(r"-?(?:\d+\.?\d*|\.\d+)", args)]
+        n = arity[cmd.lower()]
+        assert len(nums) == n, (cmd, args)
+        rel = cmd.islower()
+        if cmd.lower() == "z":
+            x, y = sx, sy
+            out.append(("z", ()))
+            continue
+        if cmd.lower() == "h":
+            x = x + nums[0] if rel else nums[0]
+        elif cmd.lower() == "v":
+            y = y + nums[0] if rel else nums[0]
+        else:
+            pts = [(nums[i] + (x if rel else 0), nums[i + 1] + (y if rel else 0)) for i in range(0, n, 2)]
+            x, y = pts[-1]
+            if cmd.lower() == "m":
+                sx, sy = x, y
+            out.append(({"m": "M", "q": "Q", "c": "C"}.get(cmd.lower(), "L"),
+                        tuple(round(c, 6) for p in pts[:-1] for c in p)))
+        out.append(("at", (round(x, 6), round(y, 6))))
+    return out
+
+
+@pytest.mark.parametrize("d", [
+    "M 461.4 406.5 \nL 469.3 406.5 \nL 469.3 406.8 \nL 470.1 -0.8 \nL 0 0 \nz \nM 5 5 \nL 5.5 5 \n",
+    "M 0 0 \nC 1.2 3.4 -5.6 7.8 9 10.1 \nQ 10.1 10.1 12 12 \nL 12.3 12.3 \nz \n",
+    "M 10 10 \nL 10.5 10.5 \nL 10 .5 \nL 0.1 0.2 \n",
+], ids=["steps", "curves", "dots"])
+def test_compact_path_draws_the_same_points(d):
+    short = figures.compact_path(d)
+    assert len(short) < len(d)
+    # a second parser (absolute, per command) reads the same vertices from both
+    def norm(v):
+        return [(k, p) for k, p in v if k in ("at", "Q", "C")]
+    assert norm(_absolute_vertices(short)) == norm(_absolute_vertices(d.replace("\n", " ")))
+
+
+@pytest.mark.parametrize("d, match", [
+    ("M 0 0 A 1 1 0 0 1 2 2", "only M, L, Q, C and z"),
+    ("M 0 0 L 1", "needs 2 numbers"),
+    ("M 0 0 L 1.25 3", "more than one decimal"),
+], ids=["arc", "short", "two-decimals"])
+def test_compact_path_rejects_what_it_cannot_keep_exact(d, match):
+    with pytest.raises(ValueError, match=match):
+        figures.compact_path(d)
+
+
+def test_held_values_drop_only_repeated_periods():
+    starts = np.arange(1.0, 3.0, 0.1)
+    values = np.sign(np.sin(3 * starts))
+    x, y = figures._held(starts, values, 3.0)
+    full_x = np.concatenate([[0.0], starts, [3.0]])
+    full_y = np.concatenate([[0.0], values, [values[-1]]])
+    assert len(x) < len(full_x)
+    probe = np.linspace(0.0, 3.0, 3001)
+    # a steps-post line holds each vertex's value until the next vertex: sample both staircases
+    held = y[np.searchsorted(x, probe, side="right") - 1]
+    full = full_y[np.searchsorted(full_x, probe, side="right") - 1]
+    np.testing.assert_array_equal(held, full)
+    assert (x[-1], y[-1]) == (3.0, values[-1])
+
+
+def test_light_axis_lines_sit_at_the_labelled_ticks():
+    import matplotlib
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    with matplotlib.rc_context(figures.RC_PARAMS):  # as in every report figure: grid on
+        fig = Figure(figsize=(6, 3))
+        labelled, light = fig.subplots(1, 2)
+        for ax in (labelled, light):
+            ax.plot([0.0, 7.3], [-0.4, 2.9])
+        figures._light_axis(light, "x")
+        figures._light_axis(light, "y")
+    lo, hi = labelled.get_xlim()
+    ticks = [v for v in labelled.get_xticks() if lo <= v <= hi]
+    ylo, yhi = labelled.get_ylim()
+    yticks = [v for v in labelled.get_yticks() if ylo <= v <= yhi]
+    grids = [c for c in light.collections if isinstance(c, LineCollection)]
+    assert [seg[0][0] for seg in grids[0].get_segments()] == ticks
+    assert [seg[0][1] for seg in grids[1].get_segments()] == yticks
+    assert not light.xaxis.get_visible() and not light.yaxis.get_visible()
+
+
+def test_progress_counts_every_figure_in_order(tmp_path):
+    calls = []
+    page = render_report(write_paper_campaign(tmp_path / "p"), progress=lambda d, t: calls.append((d, t)))
+    figures_drawn = page.read_text(encoding="utf-8").count("<svg ")
+    total = calls[0][1]
+    # one call before the first figure, one after each; figures that draw nothing are counted too
+    assert calls == [(i, total) for i in range(total + 1)]
+    assert total >= figures_drawn > 0
 
 
 def test_dollar_and_underscore_names_render_as_text():
