@@ -185,7 +185,7 @@ def compact_path(d: str) -> str:
     Matplotlib writes every vertex as ``L 469.3 406.5`` on its own line; a held (step) trace of
     200 periods is then mostly repeated coordinates. Relative offsets of the 0.1 pt grid the
     coordinates are rounded to are exact integers of tenths, so the drawn path is the same point
-    for point, at about a quarter of the size.
+    for point; a held trace shrinks to about a quarter, a smooth one to about half.
 
     Parameters
     ----------
