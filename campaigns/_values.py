@@ -6,10 +6,17 @@ import difflib
 import math
 import re
 
-__all__ = ["SpecError", "NAME_RE", "hint", "check_keys", "number", "positive", "nonnegative", "optional",
+__all__ = ["SpecError", "NAME_RE", "MAX_MAGNITUDE", "MIN_MAGNITUDE", "hint", "check_keys", "number", "positive", "nonnegative", "optional",
            "integer", "string", "boolean", "choice", "label", "table_of", "array_of_tables", "entry_prefix",
-           "build", "on_dt_grid"]
+           "build", "on_dt_grid", "format_bytes"]
 
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of a spec number [its key's unit]. No quantity of a campaign (p.u., s, Hz,
+gains, counts) comes near it, and everything the engine derives from one number stays far
+from float64 overflow: squares (ISE), reciprocals, and sample counts ``value / dt``."""
+MIN_MAGNITUDE = 1e-12
+"""Smallest magnitude of a nonzero spec number [its key's unit]: below it, reciprocals
+(1/dt, 1/tau, 1/T) and their products leave the range of float64 or of any meaningful model."""
 NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]*$")
 _MISSING = object()
 _REPR_MAX = 80
@@ -81,6 +88,9 @@ def number(key: str, value: object) -> float:
         raise SpecError(f"must be a number, not {type(value).__name__}", key=key, value=value)
     if not math.isfinite(value):
         raise SpecError("must be finite", key=key, value=value)
+    if not (value == 0 or MIN_MAGNITUDE <= abs(value) <= MAX_MAGNITUDE):
+        raise SpecError(f"must be 0 or of magnitude in [{MIN_MAGNITUDE:g}, {MAX_MAGNITUDE:g}] (derived quantities "
+                        f"would overflow float64)", key=key, value=value)
     return float(value)
 
 
@@ -168,3 +178,12 @@ def on_dt_grid(key: str, value: float, dt: float) -> None:
     q = round(value / dt)
     if q < 1 or abs(q * dt - value) > 1e-9 * max(1.0, value):
         raise SpecError(f"must be an integer multiple of loop.dt={dt!r}", key=key, value=value)
+
+
+def format_bytes(n: float) -> str:
+    """``1.5 GiB``-style size."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")

@@ -2,12 +2,40 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ._values import SpecError, build, check_keys, nonnegative, positive, table_of
+from ._values import SpecError, build, check_keys, format_bytes, nonnegative, positive, table_of
 
-__all__ = ["LoopSpec", "parse_loop"]
+__all__ = ["LOOP_BYTES_PER_STATE_SQUARED", "MAX_DELAY_STATES", "LoopSpec", "check_delay_states", "delay_states",
+           "parse_loop"]
+
+MAX_DELAY_STATES = 1000
+"""Most delay registers (delay / dt) a loop may carry. Each is a state of the discrete loop, whose
+build (discretisation, eigenvalues) grows with the square to the cube of its states, once per
+design and grid point: 806 states took 13 s on the 2-core development machine, so 1000 take
+about 20 s per loop. Above it, use a larger ``dt`` or a shorter ``delay``."""
+LOOP_BYTES_PER_STATE_SQUARED = 20
+"""Memory of building one closed loop, per squared state count (``tracemalloc`` peaks of
+``controllers.lfc_loop`` with 206–806 delay states: 17–20 B) [B]."""
+
+
+def delay_states(delay: float, dt: float) -> int:
+    """Delay registers of a loop with measurement delay ``delay`` [s] at sample time ``dt`` [s]:
+    ⌈delay/dt⌉ (the interpolated delay keeps one more past sample for a fractional part)."""
+    return math.ceil(delay / dt * (1 - 1e-9)) if delay > 0 else 0
+
+
+def check_delay_states(key: str, delay: float, dt: float) -> int:
+    """:func:`delay_states`, refused (``SpecError`` naming ``key``) above :data:`MAX_DELAY_STATES`."""
+    n = delay_states(delay, dt)
+    if n > MAX_DELAY_STATES:
+        raise SpecError(f"needs delay/dt={n:.4g} delay states at dt={dt!r}, more than MAX_DELAY_STATES="
+                        f"{MAX_DELAY_STATES} (each loop would need about "
+                        f"{format_bytes(LOOP_BYTES_PER_STATE_SQUARED * float(n) ** 2)} of memory to build); "
+                        f"use a larger dt or a shorter delay", key=key, value=delay)
+    return n
 
 @dataclass(frozen=True, slots=True)
 class LoopSpec:
@@ -46,8 +74,7 @@ class LoopSpec:
                             value=self.delay)
         if self.horizon < 10 * self.dt:
             raise SpecError(f"must be at least 10 samples of dt={self.dt!r}", key="horizon", value=self.horizon)
-
-
+        check_delay_states("delay", self.delay, self.dt)
 
 
 def parse_loop(raw: dict | None, defaults: dict[str, float]) -> LoopSpec:

@@ -14,6 +14,7 @@ from controllers import avr_dobc, lab_dobc, lfc_dobc
 from plants import APPENDIX_A_AVR, APPENDIX_A_LFC, AVRParameters, LFCParameters
 
 from ._values import SpecError, boolean, check_keys, integer, number, string, table_of
+from .loop_spec import MAX_DELAY_STATES, delay_states
 
 __all__ = ["PaperSettings", "PAPER_SETTINGS", "AVR_DOBC_STRUCTURES", "STEP_PERIOD", "parse_settings"]
 
@@ -156,6 +157,9 @@ class PaperSettings:
             if 0 < getattr(self, name) < self.dt * (1 - 1e-9):
                 raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} must be 0 or >= dt={self.dt!r} "
                                  "(a shorter delay needs the next sample)")
+            if delay_states(getattr(self, name), self.dt) > MAX_DELAY_STATES:
+                raise ValueError(f"PaperSettings: {name}={getattr(self, name)!r} needs more than MAX_DELAY_STATES="
+                                 f"{MAX_DELAY_STATES} delay states at dt={self.dt!r}; use a larger dt or a shorter delay")
         for name, grid, period in (("noise_sample_time", "dt", self.dt), ("wc_tau", "dt", self.dt),
                                    ("t_step", f"the {STEP_PERIOD:g} s step grid", STEP_PERIOD),
                                    ("t_step", "noise_sample_time", self.noise_sample_time)):

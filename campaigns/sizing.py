@@ -19,8 +19,9 @@ import re
 from dataclasses import dataclass
 
 from ._kind_registry import kind_handler
-from ._values import SpecError
+from ._values import SpecError, format_bytes
 from .campaign_spec import CampaignSpec
+from .loop_spec import LOOP_BYTES_PER_STATE_SQUARED, check_delay_states
 from .sources import InputWorstCase, NoiseSource, WorstCaseSource
 
 __all__ = [
@@ -129,15 +130,6 @@ class SizeEstimate:
     what: str
 
 
-def format_bytes(n: float) -> str:
-    """``1.5 GiB``-style size."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    raise AssertionError("unreachable")
-
-
 def _format_seconds(s: float) -> str:
     for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if s >= size:
@@ -207,6 +199,8 @@ def sweep_estimate(spec: CampaignSpec, workers: int) -> SizeEstimate:
     dt, dt_key = _extreme(spec, "loop.dt", spec.loop.dt, min)
     samples = horizon / dt + 1
     sample_key = _largest([(h_key, horizon, horizon / _LOOP_HORIZON), (dt_key, dt, _LOOP_DT / dt)])
+    delay, delay_key = _extreme(spec, "loop.delay", spec.loop.delay, max)
+    states = check_delay_states(delay_key, delay, dt)  # each delay register is a state of every loop
     for s in spec.sources:
         if isinstance(s, NoiseSource):
             r, key = _extreme(spec, f"sources.{s.name}.replicates", s.replicates, max)
@@ -230,6 +224,9 @@ def sweep_estimate(spec: CampaignSpec, workers: int) -> SizeEstimate:
          _largest([(*sample_key, samples / (_LOOP_HORIZON / _LOOP_DT)), chunk_key]),
          f"{batch} scenarios x {samples:.3g} samples per chunk"),
     ]
+    if states:
+        costs.append((workers * LOOP_BYTES_PER_STATE_SQUARED * float(states) ** 2, (delay_key, delay),
+                      f"{states} delay states per loop"))
     if searches:
         wc_bytes, _, key, what = max(searches, key=lambda c: c[0])
         costs.append((workers * wc_bytes, key, what))
@@ -325,7 +322,10 @@ def check_size(spec: CampaignSpec, max_memory: int | None = None, workers: int =
         key that makes the dominating cost big.
     """
     limit = default_max_memory() if max_memory is None else max_memory
-    est = estimate_size(spec, workers)
+    try:
+        est = estimate_size(spec, workers)
+    except SpecError as exc:
+        raise exc.in_file(spec.origin) if spec.origin and not exc.file else exc from None
     if est.bytes > limit:
         raise SpecError(f"the campaign needs about {format_bytes(est.bytes)} of memory ({est.what}, {workers} "
                         f"workers) and {_format_seconds(est.seconds)} of compute, more than "

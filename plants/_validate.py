@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["ParameterError", "require_positive", "require_finite"]
+__all__ = ["ParameterError", "PARAMETER_MAX", "PARAMETER_MIN", "require_positive", "require_finite"]
+
+PARAMETER_MAX = 1e12
+"""Largest admissible plant parameter [its unit]: beyond it the discretised model's
+coefficients (products of time constants and gains) overflow float64 or lose every digit."""
+PARAMETER_MIN = 1e-12
+"""Smallest admissible positive plant parameter [its unit] (reciprocals stay well inside float64)."""
 
 
 class ParameterError(ValueError):
@@ -20,3 +26,5 @@ def require_positive(owner: str, name: str, value: float) -> None:
     require_finite(owner, name, value)
     if value <= 0:
         raise ParameterError(f"{owner}: {name}={value!r} must be > 0")
+    if not PARAMETER_MIN <= value <= PARAMETER_MAX:
+        raise ParameterError(f"{owner}: {name}={value!r} must be in [{PARAMETER_MIN:g}, {PARAMETER_MAX:g}]")

@@ -31,11 +31,10 @@ BAD_SETTINGS = [
     ("t_step = 1.05", "settings.t_step=1.05: PaperSettings: t_step=1.05 must be an integer multiple of the 0.1 s step"),
     ("wc_tau = 0.3", "settings.wc_tau=0.3: PaperSettings: wc_tau=0.3 must divide wc_horizon - wc_t0"),
     ("settling_band = 1.5", "settings.settling_band=1.5: PaperSettings: settling_band=1.5 must be < 1"),
-    # Loops that cannot be built: the error names the setting (it used to name none).
-    ("q_lambda = 1e-300", "settings.q_lambda=1e-300: the table4 loops cannot be built: transfer function is "
-                          "non-proper"),
-    ("K_i = 1e30", "settings.K_i=1e+30: the table4 loops cannot be built: Array must not contain infs or NaNs"),
-    ("lab_K_i = 1e30", "settings.lab_K_i=1e+30: the lab loops cannot be built"),
+    # Magnitudes whose derived quantities overflow float64: refused by the spec reader, naming the setting.
+    ("q_lambda = 1e-300", "settings.q_lambda=1e-300: must be 0 or of magnitude in [1e-12, 1e+12]"),
+    ("K_i = 1e30", "settings.K_i=1e+30: must be 0 or of magnitude in [1e-12, 1e+12]"),
+    ("lab_K_i = 1e30", "settings.lab_K_i=1e+30: must be 0 or of magnitude in [1e-12, 1e+12]"),
     ("noise_sample_time = 0.0105", "settings.noise_sample_time=0.0105: PaperSettings: noise_sample_time=0.0105 must "
                                    "be an integer multiple of dt=0.001"),
 ]
@@ -105,10 +104,10 @@ dP_L = 0.1
 
 def test_validate_and_run_reject_a_sweep_loop_that_cannot_be_built(tmp_path, capsys):
     # K_i = 1e30 overflows the matrix exponential; it used to pass validate and fail on a worker
-    # with "Array must not contain infs or NaNs", naming no key.
+    # with "Array must not contain infs or NaNs", naming no key. The spec reader refuses its magnitude.
     path = tmp_path / "s.toml"
     path.write_text(SWEEP)
-    message = f"wc-campaign: error: {path}: controllers.Integral={{'K_i': 1e+30}}: its loop cannot be built"
+    message = f"wc-campaign: error: {path}: controllers.Integral.K_i=1e+30: must be 0 or of magnitude in"
     assert cli.main(["validate", str(path)]) == 2
     assert _one_error_line(capsys).startswith(message)
     out = tmp_path / "out"
