@@ -10,7 +10,12 @@ import numpy as np
 
 from ._errors import ControllerError
 
-__all__ = ["QFilter"]
+__all__ = ["MAX_ORDER", "QFilter"]
+
+MAX_ORDER = 10
+"""Highest admissible filter order n. The paper uses 2–4; beyond about 12 the realisation of
+(λs+1)ⁿ loses every digit (n = 16 at λ = 0.01 s gives a spuriously unstable DOBC loop, n = 32
+overflows the discretisation)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +36,8 @@ class QFilter:
     def __post_init__(self) -> None:
         if not isinstance(self.order, (int, np.integer)) or isinstance(self.order, bool) or self.order < 1:
             raise ControllerError(f"QFilter: order={self.order!r} must be an integer >= 1")
+        if self.order > MAX_ORDER:
+            raise ControllerError(f"QFilter: order={self.order!r} must be <= MAX_ORDER={MAX_ORDER}")
         if not isinstance(self.lam, (int, float)) or not math.isfinite(self.lam) or self.lam <= 0:
             raise ControllerError(f"QFilter: lam={self.lam!r} must be a finite number > 0")
 

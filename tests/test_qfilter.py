@@ -40,7 +40,8 @@ def test_reproduction_values_lambda_02_05():
     ({"order": 3, "lam": 0.0}, "lam=0.0"),
     ({"order": 3, "lam": -1.0}, "lam=-1.0"),
     ({"order": 3, "lam": float("inf")}, "lam=inf"),
-], ids=["order0", "orderfloat", "orderbool", "lam0", "lamneg", "laminf"])
+    ({"order": 11, "lam": 0.1}, "order=11"),
+], ids=["order0", "orderfloat", "orderbool", "lam0", "lamneg", "laminf", "order_above_max"])
 def test_bad_qfilter(kwargs, needle):
     with pytest.raises(ControllerError, match=needle):
         QFilter(**kwargs)
