@@ -1,9 +1,9 @@
 """Controllers (integral, PID, DOBC add-on), closed-loop assembly, batched simulation, metrics."""
 
-from ._errors import ControllerError, FilterOrderError, UnstableLoopError
+from ._errors import ControllerError, FilterOrderError, NotALoopError, UnstableLoopError
 from .dobc import DOBC, relative_degree
 from .loops import (DEFAULT_DT, IDEAL_DERIVATIVE_N, ClosedLoop, avr_dobc, avr_loop, close_loop,
-                    lab_dobc, lab_loop, lfc_dobc, lfc_loop, plant_loop, rename_signals)
+                    lab_dobc, lab_loop, lfc_dobc, lfc_loop, plant_loop, rename_signals, require_loop)
 from .metrics import (SettlingBand, iae, ise, itae, itse, max_overshoot, nadir, peak_abs, peak_time,
                       rocof, settling_time)
 from .pid import AVR_PID_SETS, AVR_PID_UNAVAILABLE, PID, Integral, LiteraturePID
@@ -14,7 +14,7 @@ from .plant_types import (DEVIATION_METRICS, PLANT_TYPES, TRACKING_METRICS, Plan
 from .simulate import PiecewiseConstant, Response, SimulationError, simulate, step_input, step_responses
 
 __all__ = [
-    "ControllerError", "FilterOrderError", "UnstableLoopError", "SimulationError",
+    "ControllerError", "FilterOrderError", "NotALoopError", "UnstableLoopError", "require_loop", "SimulationError",
     "QFilter", "Integral", "PID", "LiteraturePID", "AVR_PID_SETS", "AVR_PID_UNAVAILABLE",
     "DOBC", "relative_degree",
     "ClosedLoop", "close_loop", "lfc_loop", "lfc_dobc", "avr_loop", "avr_dobc", "lab_loop", "lab_dobc",

@@ -1,6 +1,6 @@
 """Typed errors of the controllers package."""
 
-__all__ = ["ControllerError", "FilterOrderError", "UnstableLoopError"]
+__all__ = ["ControllerError", "FilterOrderError", "NotALoopError", "UnstableLoopError"]
 
 
 class ControllerError(ValueError):
@@ -13,3 +13,8 @@ class FilterOrderError(ControllerError):
 
 class UnstableLoopError(ValueError):
     """The assembled closed loop has a pole in the closed right half plane."""
+
+
+class NotALoopError(TypeError):
+    """An argument that must be a :class:`controllers.ClosedLoop` is something else (a bare
+    python-control system: wrap it with ``ClosedLoop.from_system``)."""

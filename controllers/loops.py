@@ -25,7 +25,7 @@ from plants import APPENDIX_A_AVR, APPENDIX_A_LFC, PAPER_LAB, AVRParameters, Lab
 from plants import avr_forward, avr_open_loop, avr_sensor, lab_plant, lfc_nominal_model, lfc_plant
 
 from ._delay import delay_split, delayed_closure
-from ._errors import ControllerError
+from ._errors import ControllerError, NotALoopError
 from .dobc import DOBC
 from .pid import PID, Integral
 from .qfilter import QFilter
@@ -41,6 +41,7 @@ __all__ = [
     "close_loop",
     "plant_loop",
     "rename_signals",
+    "require_loop",
     "IDEAL_DERIVATIVE_N",
     "DEFAULT_DT",
 ]
@@ -187,6 +188,15 @@ class ClosedLoop:
 
 def _gain(k: float, inp: str, out: str, name: str) -> ct.StateSpace:
     return ct.ss([], [], [], [[k]], inputs=[inp], outputs=[out], name=name)
+
+
+def require_loop(value: object, owner: str, name: str = "loop") -> ClosedLoop:
+    """``value`` if it is a :class:`ClosedLoop`; else ``NotALoopError`` naming ``owner``'s argument ``name``."""
+    if not isinstance(value, ClosedLoop):
+        hint = (" (wrap a python-control system with ClosedLoop.from_system(system, dt))"
+                if isinstance(value, ct.InputOutputSystem) else "")
+        raise NotALoopError(f"{owner}: {name}={type(value).__name__}: must be a controllers.ClosedLoop{hint}")
+    return value
 
 
 def _as_state_space(system, what: str) -> ct.StateSpace:

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from controllers import ClosedLoop, UnstableLoopError, lfc_dobc, lfc_loop
-from worstcase import BudgetSet, JointSet, PeriodGrid, peak_gain, worst_peak
+from controllers import ClosedLoop, NotALoopError, UnstableLoopError, lfc_dobc, lfc_loop
+from worstcase import BudgetSet, JointSet, PeakGainSizeError, PeriodGrid, peak_gain, peak_gain_bytes, worst_peak
 
 DT = 1e-3
 
@@ -60,11 +60,43 @@ def test_tau_dt_worst_case_approaches_peak_gain():
     ({"input": "nope"}, ValueError, "input='nope'"),
     ({"output": "nope"}, ValueError, "output='nope'"),
     ({"rtol": 0.0}, ValueError, "rtol=0.0"),
-], ids=["input", "output", "rtol"])
+    ({"rtol": 1.0}, ValueError, "rtol=1.0"),
+    ({"max_samples": 0}, ValueError, "max_samples=0"),
+    ({"max_samples": 1e6}, ValueError, "max_samples=1000000.0"),
+    ({"max_memory": 0}, ValueError, "max_memory=0"),
+    ({"max_memory": True}, ValueError, "max_memory=True"),
+    ({"loop": ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], DT, inputs=["u"], outputs=["y"])}, NotALoopError,
+     "loop=StateSpace: must be a controllers.ClosedLoop"),
+    ({"loop": None}, NotALoopError, "loop=NoneType"),
+], ids=["input", "output", "rtol0", "rtol1", "max_samples0", "max_samples_float", "max_memory0", "max_memory_bool",
+        "statespace", "none"])
 def test_bad_input(kw, err, needle):
-    args = {"input": "u", "output": "y"} | kw
+    args = {"loop": _sampled([1.0], [1.0, 1.0]), "input": "u", "output": "y"} | kw
     with pytest.raises(err, match=needle):
-        peak_gain(_sampled([1.0], [1.0, 1.0]), **args)
+        peak_gain(**args)
+
+
+def _pole(p: float) -> ClosedLoop:
+    return ClosedLoop("slow", ct.ss([[p]], [[1.0]], [[1.0]], [[0.0]], DT, inputs=["u"], outputs=["y"]), DT)
+
+
+@pytest.mark.parametrize("p", [1 - 1e-9, 1 - 1e-7])
+def test_a_pole_near_one_is_refused_before_allocating(p):
+    # ln(1e-4)/ln(p) ≈ 9.2/(1 − p) samples > the default 5e7: refused with the memory its blocks
+    # would need (it used to allocate 22 GB at 1 − 1e-9, and to fail after 13 s at 1 − 1e-7).
+    with pytest.raises(PeakGainSizeError, match=r"needs about 9\.21e\+0[79] samples.*GiB of memory"):
+        peak_gain(_pole(p), "u", "y")
+
+
+def test_the_memory_limit_is_a_parameter():
+    # 1 − 1e-6 needs blocks of 16 384 samples (ρ = p^L < 0.99 at L ≥ 10 050): peak_gain_bytes of them.
+    need = peak_gain_bytes(1, 16384)
+    with pytest.raises(PeakGainSizeError, match=r"more than max_memory="):
+        peak_gain(_pole(1 - 1e-6), "u", "y", max_memory=need - 1)
+    p = 1 - 1e-6
+    g = peak_gain(_pole(p), "u", "y", max_memory=need)
+    # Independent value: Σ p^k = 1/(1 − p) of the float p (a positive impulse response); the bracket holds it.
+    assert g.value <= 1 / (1 - p) * (1 + 1e-12) and g.bound >= 1 / (1 - p) * (1 - 1e-12)
 
 
 def test_unstable_rejected():

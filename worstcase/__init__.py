@@ -3,7 +3,7 @@
 from .families import (FAMILIES, Box, Budget, ConstraintFamily, IncrementStats, LinearCoupling, Ramp, TotalVariation,
                        register_family)
 from .energy import ENERGY_OBJECTIVES, EnergyLowerBound, worst_energy
-from .gain import PEAK_GAIN_RTOL, PeakGain, peak_gain
+from .gain import PEAK_GAIN_RTOL, PeakGain, PeakGainSizeError, peak_gain, peak_gain_bytes
 from .linear import LinearMaximizer, LinearWorstCase, SolverError, maximize_closed_form, maximize_lp, upper_bound_box
 from .objectives import OBJECTIVE_REGISTRY, Objective, objective, objective_names, register
 from .peak import (GAP_RTOL, LP_BUDGET, OBJECTIVES, RowMaximum, VerificationError, WorstCase, maximize_rows, worst_case,
@@ -18,7 +18,7 @@ __all__ = [
     "WorstCase", "RowMaximum", "VerificationError", "maximize_rows", "worst_case", "worst_peak", "worst_nadir", "worst_rocof",
     "worst_functional", "OBJECTIVES", "GAP_RTOL", "LP_BUDGET",
     "EnergyLowerBound", "worst_energy", "ENERGY_OBJECTIVES",
-    "PeakGain", "peak_gain", "PEAK_GAIN_RTOL",
+    "PeakGain", "PeakGainSizeError", "peak_gain", "peak_gain_bytes", "PEAK_GAIN_RTOL",
     "Objective", "OBJECTIVE_REGISTRY", "objective", "objective_names", "register",
     "ConstraintFamily", "IncrementStats", "Box", "Budget", "Ramp", "TotalVariation", "LinearCoupling", "FAMILIES",
     "register_family",
