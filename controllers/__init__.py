@@ -4,7 +4,7 @@ from ._errors import ControllerError, FilterOrderError, NotALoopError, UnstableL
 from .dobc import DOBC, relative_degree
 from .loops import (DEFAULT_DT, IDEAL_DERIVATIVE_N, ClosedLoop, avr_dobc, avr_loop, close_loop,
                     lab_dobc, lab_loop, lfc_dobc, lfc_loop, plant_loop, rename_signals, require_loop)
-from .metrics import (SettlingBand, iae, ise, itae, itse, max_overshoot, nadir, peak_abs, peak_time,
+from .metrics import (MetricError, SettlingBand, iae, ise, itae, itse, max_overshoot, nadir, peak_abs, peak_time,
                       rocof, settling_time)
 from .pid import AVR_PID_SETS, AVR_PID_UNAVAILABLE, PID, Integral, LiteraturePID
 from .qfilter import QFilter
@@ -22,7 +22,7 @@ __all__ = [
     "DEFAULT_DT", "IDEAL_DERIVATIVE_N",
     "Response", "PiecewiseConstant", "simulate", "step_input", "step_responses",
     "ise", "itse", "iae", "itae", "peak_abs", "peak_time", "nadir", "max_overshoot", "rocof",
-    "SettlingBand", "settling_time",
+    "MetricError", "SettlingBand", "settling_time",
     "ControllerType", "CONTROLLER_TYPES", "controller_type", "register_controller",
     "PlantType", "PLANT_TYPES", "plant_type", "preset_plant_type", "register_plant", "DEVIATION_METRICS",
     "TRACKING_METRICS",

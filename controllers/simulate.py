@@ -15,7 +15,7 @@ from typing import Mapping
 import numpy as np
 
 from ._errors import UnstableLoopError
-from .loops import ClosedLoop
+from .loops import ClosedLoop, require_loop
 
 __all__ = ["Response", "PiecewiseConstant", "simulate", "step_input", "step_responses", "SimulationError"]
 
@@ -96,6 +96,12 @@ class PiecewiseConstant:
         """Per-sample array of shape (batch, n_samples)."""
         idx = np.minimum(np.arange(n_samples) // _period_samples(self.period, dt), self.values.shape[1] - 1)
         return self.values[:, idx]
+
+
+def _check_horizon(horizon: float) -> None:
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.floating)) or not horizon >= 0 \
+            or not np.isfinite(horizon):
+        raise SimulationError(f"horizon={horizon!r} must be a finite number >= 0 [s]")
 
 
 def _period_samples(period: float, dt: float) -> int:
@@ -209,6 +215,8 @@ def simulate(loop: ClosedLoop, inputs: Mapping[str, object], horizon: float,
     -------
     Response
     """
+    require_loop(loop, "simulate")
+    _check_horizon(horizon)
     if not allow_unstable and not loop.stable:
         raise UnstableLoopError(
             f"loop {loop.name!r} is unstable: spectral radius={loop.spectral_radius:.6f}, "
@@ -267,6 +275,8 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
     numpy.ndarray
         Shape (n_inputs, n_samples) [output unit per input unit], in ``loop.inputs`` order.
     """
+    require_loop(loop, "step_responses")
+    _check_horizon(horizon)
     if output not in loop.outputs:
         raise SimulationError(f"output={output!r} not in loop outputs {list(loop.outputs)}")
     if not loop.stable:

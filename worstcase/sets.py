@@ -42,6 +42,7 @@ from ._set_errors import InfeasibleSetError, SetDefinitionError, infeasible
 from .families import Box, Budget, ConstraintFamily, LinearCoupling, Ramp, TotalVariation, check_family
 
 __all__ = [
+    "MAX_PERIODS",
     "CHANNEL_GROUPS",
     "JOINT_GROUP",
     "BudgetSet",
@@ -60,6 +61,9 @@ JOINT_GROUP = LinearCoupling.group
 # Relative tolerance for "tau divides horizon - t0": 19 s / 0.1 s is 190.00000000000003 in
 # binary floating point, so an exact test would reject the paper's own grid.
 _GRID_RTOL = 1e-9
+MAX_PERIODS = 10_000_000
+"""Most periods of a :class:`PeriodGrid`: every set keeps a few floats per period and channel
+(≈440 B measured in the worst-case search, 4.4 GB at this limit), beyond any LP or closed form."""
 # Slack above which the elastic LP declares a constraint group violated (the brief's value;
 # [p.u.] for box/ramp/TV rows, [-] for the budget ratio rows). Clarabel is run with tolerances
 # well below it so that feasible sets come back with slack ~1e-12.
@@ -124,11 +128,12 @@ class PeriodGrid:
     Parameters
     ----------
     t0 : float
-        Start of the first period [s].
+        Start of the first period [s], >= 0 (the loop starts from rest at t = 0).
     horizon : float
         End of the last period [s]; must exceed ``t0``.
     tau : float
-        Period length [s]; must divide ``horizon - t0`` (to 1e-9 relative).
+        Period length [s]; must divide ``horizon - t0`` (to 1e-9 relative) into at most
+        :data:`MAX_PERIODS` periods.
 
     Examples
     --------
@@ -149,9 +154,14 @@ class PeriodGrid:
         tau = _finite_scalar(owner, "tau", self.tau)
         if tau <= 0:
             raise SetDefinitionError(f"{owner}: tau={tau!r} must be > 0")
+        if t0 < 0:
+            raise SetDefinitionError(f"{owner}: t0={t0!r} must be >= 0 (the loop starts from rest at t = 0)")
         if horizon <= t0:
             raise SetDefinitionError(f"{owner}: horizon={horizon!r} must be > t0={t0!r}")
         ratio = (horizon - t0) / tau
+        if ratio > MAX_PERIODS * (1 + _GRID_RTOL):
+            raise SetDefinitionError(f"{owner}: tau={tau!r} makes (horizon - t0)/tau={ratio:.4g} periods, more "
+                                     f"than MAX_PERIODS={MAX_PERIODS}")
         if abs(ratio - round(ratio)) > _GRID_RTOL * ratio or round(ratio) < 1:
             raise SetDefinitionError(
                 f"{owner}: tau={tau!r} does not divide horizon - t0 "
@@ -197,7 +207,7 @@ class BudgetSet:
     grid : PeriodGrid
         Period grid of the piecewise-constant signal.
     forecast : float or sequence of float
-        Forecast power ``P_f^t`` [p.u.].
+        Forecast power ``P_f^t`` [p.u.], inside its box: ``P_min^t <= P_f^t <= P_max^t``.
     p_min, p_max : float or sequence of float
         Box bounds ``P_min^t <= P^t <= P_max^t`` [p.u.]; finite, so that every worst case
         can be certified by a dual bound.
@@ -216,8 +226,8 @@ class BudgetSet:
     Raises
     ------
     SetDefinitionError
-        On non-finite numbers, wrong lengths, ``zeta_l > zeta_u``, ``p_min > p_max``,
-        negative ``ramp``/``total_variation``, or a budget with ``sum(forecast) == 0``.
+        On non-finite numbers, wrong lengths, ``zeta_l > zeta_u``, ``p_min > p_max``, a
+        forecast outside its box, negative ``ramp``/``total_variation``, or a budget with ``sum(forecast) == 0``.
     """
 
     name: str
@@ -245,9 +255,12 @@ class BudgetSet:
         forecast = _per_period(owner, "forecast", self.forecast, n)
         p_min = _per_period(owner, "p_min", self.p_min, n)
         p_max = _per_period(owner, "p_max", self.p_max, n)
-        for i, (lo, hi) in enumerate(zip(p_min, p_max)):
+        for i, (lo, f, hi) in enumerate(zip(p_min, forecast, p_max)):
             if lo > hi:
                 raise SetDefinitionError(f"{owner}: p_min[{i}]={lo!r} > p_max[{i}]={hi!r}")
+            if not lo <= f <= hi:
+                raise SetDefinitionError(f"{owner}: forecast[{i}]={f!r} must lie in its box [p_min, p_max]="
+                                         f"[{lo!r}, {hi!r}]")
         zeta_l = _optional_scalar(owner, "zeta_l", self.zeta_l)
         zeta_u = _optional_scalar(owner, "zeta_u", self.zeta_u)
         if zeta_l is not None and zeta_u is not None and zeta_l > zeta_u:
