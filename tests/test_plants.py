@@ -1,5 +1,7 @@
 """Plants: closed forms (DC gains, droop steady state) and bad parameters."""
 
+import re
+
 import control as ct
 import numpy as np
 import pytest
@@ -48,9 +50,13 @@ def test_lab_plant_dc_gain():
     (AVRParameters, {"T_r": 0.0}, "T_r=0.0"),
     (AVRParameters, {"K_a": -1.0}, "K_a=-1.0"),
     (LabParameters, {"a0": -4661.0}, "a0=-4661.0"),
-], ids=["R0", "negTg", "nanH", "strD", "Tr0", "negKa", "nega0"])
+    (LFCParameters, {"H": 1e308}, "H=1e+308 must be in"),
+    (LFCParameters, {"T_lc": 1e-308}, "T_lc=1e-308 must be in"),
+    (AVRParameters, {"K_a": 1e13}, "K_a=10000000000000.0 must be in"),
+    (LabParameters, {"b0": 1e-13}, "b0=1e-13 must be in"),
+], ids=["R0", "negTg", "nanH", "strD", "Tr0", "negKa", "nega0", "H-huge", "Tlc-tiny", "Ka-above-max", "b0-below-min"])
 def test_bad_parameters(cls, kwargs, needle):
-    with pytest.raises(ParameterError, match=needle.replace("(", r"\(").replace(".", r"\.")):
+    with pytest.raises(ParameterError, match=re.escape(needle)):
         cls(**kwargs)
 
 

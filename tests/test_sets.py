@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose
 import worstcase.sets as sets_mod
 from worstcase.sets import (
     CHANNEL_GROUPS,
+    MAX_PERIODS,
     BudgetSet,
     InfeasibleSetError,
     JointSet,
@@ -48,7 +49,15 @@ PERIOD_GRID_BAD = [
     pytest.param(dict(t0=0.0, horizon=float("inf"), tau=0.1), "horizon", "inf", id="horizon-inf"),
     pytest.param(dict(t0=0.0, horizon=1.0, tau="0.1"), "tau", "'0.1'", id="tau-string"),
     pytest.param(dict(t0=0.0, horizon=1.0, tau=True), "tau", "True", id="tau-bool"),
+    pytest.param(dict(t0=-5.0, horizon=1.0, tau=0.1), "t0", "-5.0", id="t0-negative"),
+    pytest.param(dict(t0=0.0, horizon=1e12, tau=1.0), "tau", "1.0", id="1e12-periods"),
+    pytest.param(dict(t0=0.0, horizon=10.0, tau=5e-7), "tau", "5e-07", id="twice-max-periods"),
 ]
+
+
+def test_period_grid_takes_max_periods():
+    # The limit itself is admitted (1e-6 s periods over 10 s: 10⁷ periods).
+    assert PeriodGrid(0.0, 10.0, 1e-6).n_periods == MAX_PERIODS
 
 
 @pytest.mark.parametrize(("kwargs", "key", "value"), PERIOD_GRID_BAD)
@@ -83,6 +92,8 @@ BUDGET_SET_BAD = [
     pytest.param(dict(ramp=-0.1), "ramp", "-0.1", id="ramp-negative"),
     pytest.param(dict(total_variation=-1.0), "total_variation", "-1.0", id="tv-negative"),
     pytest.param(dict(initial=float("inf")), "initial", "inf", id="initial-inf"),
+    pytest.param(dict(forecast=(1.0, 1.0, 2.0, 1.0)), "forecast[2]", "2.0", id="forecast-above-box"),
+    pytest.param(dict(forecast=0.1), "forecast[0]", "0.1", id="forecast-below-box"),
     pytest.param(
         dict(forecast=(1.0, -1.0, 1.0, -1.0), p_min=-2.0, p_max=2.0),
         "sum(forecast)",

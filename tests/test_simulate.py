@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from controllers import (PiecewiseConstant, SimulationError, lfc_dobc, lfc_loop, close_loop, simulate,
+from controllers import (NotALoopError, PiecewiseConstant, SimulationError, lfc_dobc, lfc_loop, close_loop, simulate,
                          step_input, step_responses)
 
 
@@ -74,11 +74,38 @@ def test_step_responses_first_order_closed_form():
     np.testing.assert_allclose(g[0], 2 / 3 * (1 - np.exp(-3 * t / 0.5)), atol=1e-12)
 
 
-def test_step_responses_bad_input(dobc_loop):
-    with pytest.raises(SimulationError, match="output='nope'"):
-        step_responses(dobc_loop, "nope", 1.0)
-    with pytest.raises(SimulationError, match="period=0.0015"):
-        step_responses(dobc_loop, "df", 1.0, 0.0015)
+_BARE = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3, inputs=["dP_L"], outputs=["df"])
+STEP_RESPONSES_BAD = [
+    pytest.param({"output": "nope"}, SimulationError, "output='nope'", id="output"),
+    pytest.param({"period": 0.0015}, SimulationError, "period=0.0015", id="period-off-grid"),
+    pytest.param({"horizon": -1.0}, SimulationError, "horizon=-1.0", id="horizon-negative"),
+    pytest.param({"horizon": float("nan")}, SimulationError, "horizon=nan", id="horizon-nan"),
+    pytest.param({"horizon": "1"}, SimulationError, "horizon='1'", id="horizon-str"),
+    pytest.param({"loop": _BARE}, NotALoopError, "loop=StateSpace: must be a controllers.ClosedLoop",
+                 id="bare-statespace"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "err", "needle"), STEP_RESPONSES_BAD)
+def test_step_responses_bad_input(dobc_loop, kwargs, err, needle):
+    args = {"loop": dobc_loop, "output": "df", "horizon": 1.0} | kwargs
+    with pytest.raises(err, match=needle):
+        step_responses(**args)
+
+
+SIMULATE_BAD = [
+    pytest.param({"horizon": float("inf")}, SimulationError, "horizon=inf", id="horizon-inf"),
+    pytest.param({"horizon": -0.5}, SimulationError, "horizon=-0.5", id="horizon-negative"),
+    pytest.param({"loop": _BARE}, NotALoopError, "simulate: loop=StateSpace", id="bare-statespace"),
+    pytest.param({"loop": "LFC"}, NotALoopError, "simulate: loop=str", id="string"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "err", "needle"), SIMULATE_BAD)
+def test_simulate_bad_call(dobc_loop, kwargs, err, needle):
+    args = {"loop": dobc_loop, "inputs": {"dP_L": 0.1}, "horizon": 1.0} | kwargs
+    with pytest.raises(err, match=needle):
+        simulate(**args)
 
 
 def test_superposition_and_shift(dobc_loop):
