@@ -13,13 +13,12 @@ the engine changes. Each campaign kind's handler estimates its own spec
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from dataclasses import dataclass
 
 from ._kind_registry import kind_handler
-from ._values import SpecError, format_bytes
+from ._values import SpecError, format_bytes, number
 from .campaign_spec import CampaignSpec
 from .loop_spec import LOOP_BYTES_PER_STATE_SQUARED, check_delay_states
 from .sources import InputWorstCase, NoiseSource, WorstCaseSource
@@ -157,9 +156,10 @@ def default_max_memory() -> int:
 
 
 def _grid_values(spec: CampaignSpec, path: str) -> list:
+    """The numbers of a grid axis, refused (by the spec reader) if they would overflow the estimate."""
     axes = spec.grid.cartesian + tuple(a for g in spec.grid.zipped for a in g)
-    return [v for p, values in axes if p == path for v in values
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+    return [number(f"grid.{p}", v) for p, values in axes if p == path for v in values
+            if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
 def _extreme(spec: CampaignSpec, path: str, base: float, pick) -> tuple[float, str]:

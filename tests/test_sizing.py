@@ -8,6 +8,7 @@ import tracemalloc
 import pytest
 
 from campaigns import cli
+from campaigns.loop_spec import MAX_DELAY_STATES, check_delay_states, delay_states
 from campaigns.scenarios import plan
 from campaigns.sizing import (
     BASE_BYTES,
@@ -99,6 +100,43 @@ def test_a_spec_too_big_for_the_machine_is_refused_in_one_line(tmp_path, capsys,
     assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {path}: {key}"), err
     assert "of memory" in err[0] and "more than --max-memory=" in err[0]
     assert not out.exists()
+
+
+DELAYS = [
+    # 100 000 s at dt = 1 ms: 1e8 delay states, 2e17 B to build each loop (it used to pass validate
+    # and die in run on a 728 TiB array); 20 s at dt = 10 ms: 2 000 states (validate took > 200 s).
+    pytest.param("[loop]\ndelay = 100000.0\n", "loop.delay=100000.0", "1e+08 delay states", "178 PiB", id="1e5 s"),
+    pytest.param("[loop]\ndt = 0.01\ndelay = 20.0\n", "loop.delay=20.0", "2000 delay states", "76.3 MiB",
+                 id="20 s at 10 ms"),
+    pytest.param("[grid]\nloop.delay = [0.0, 100000.0]\n", "grid.loop.delay=100000.0", "1e+08 delay states",
+                 "178 PiB", id="grid 1e5 s"),
+]
+
+
+@pytest.mark.parametrize(("extra", "key", "states", "memory"), DELAYS)
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_delay_states_are_counted(tmp_path, capsys, extra, key, states, memory, command):
+    text = BASE.format(horizon=30.0)
+    if extra.startswith("[loop]"):
+        text = text.replace("[loop]\n", extra)
+    else:
+        text += extra
+    path = tmp_path / "delay.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    args = [command, str(path)] + (["--out", str(out), "--quiet"] if command == "run" else [])
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    # 20 B per squared state (LOOP_BYTES_PER_STATE_SQUARED): 20·(1e8)² B = 178 PiB, 20·2000² B = 76.3 MiB.
+    assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {path}: {key}: needs delay/dt="), err
+    assert states in err[0] and memory in err[0] and "MAX_DELAY_STATES=1000" in err[0]
+    assert not out.exists()
+
+
+def test_delay_states_at_the_limit_are_admitted():
+    # 1 s at dt = 1 ms is exactly MAX_DELAY_STATES registers; a fractional delay keeps one more.
+    assert check_delay_states("loop.delay", 1.0, 1e-3) == MAX_DELAY_STATES
+    assert delay_states(0.0205, 1e-3) == 21 and delay_states(0.02, 1e-3) == 20 and delay_states(0.0, 1e-3) == 0
 
 
 def test_max_memory_decides(tmp_path, capsys):
