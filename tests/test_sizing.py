@@ -91,15 +91,21 @@ BIG = [
 @pytest.mark.parametrize(("text", "key"), BIG)
 @pytest.mark.parametrize("command", ["validate", "run"])
 def test_a_spec_too_big_for_the_machine_is_refused_in_one_line(tmp_path, capsys, text, key, command):
-    path = tmp_path / "big.toml"
+    path, line = _refused(tmp_path, capsys, text, command)
+    assert line.startswith(f"wc-campaign: error: {path}: {key}"), line
+    assert "of memory" in line and "more than --max-memory=" in line
+
+
+def _refused(tmp_path, capsys, text: str, command: str) -> tuple:
+    """The spec file and the one error line of ``command`` on ``text`` (exit 2, no output folder)."""
+    path = tmp_path / "spec.toml"
     path.write_text(text)
     out = tmp_path / "out"
     args = [command, str(path)] + (["--out", str(out), "--quiet"] if command == "run" else [])
     assert cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {path}: {key}"), err
-    assert "of memory" in err[0] and "more than --max-memory=" in err[0]
-    assert not out.exists()
+    assert len(err) == 1 and not out.exists(), err
+    return path, err[0]
 
 
 DELAYS = [
@@ -121,16 +127,10 @@ def test_delay_states_are_counted(tmp_path, capsys, extra, key, states, memory, 
         text = text.replace("[loop]\n", extra)
     else:
         text += extra
-    path = tmp_path / "delay.toml"
-    path.write_text(text)
-    out = tmp_path / "out"
-    args = [command, str(path)] + (["--out", str(out), "--quiet"] if command == "run" else [])
-    assert cli.main(args) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    path, line = _refused(tmp_path, capsys, text, command)
     # 20 B per squared state (LOOP_BYTES_PER_STATE_SQUARED): 20·(1e8)² B = 178 PiB, 20·2000² B = 76.3 MiB.
-    assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {path}: {key}: needs delay/dt="), err
-    assert states in err[0] and memory in err[0] and "MAX_DELAY_STATES=1000" in err[0]
-    assert not out.exists()
+    assert line.startswith(f"wc-campaign: error: {path}: {key}: needs delay/dt="), line
+    assert states in line and memory in line and "MAX_DELAY_STATES=1000" in line
 
 
 def test_delay_states_at_the_limit_are_admitted():
