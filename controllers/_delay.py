@@ -13,18 +13,27 @@ piece is affine in time, so the state update over each sub-interval is exact (th
 exponential of [[A, B, 0], [0, 0, I], [0, 0, 0]] gives the value and slope gains; the
 modified-z split of the sample interval at ε). The discrete state is x_k plus a register
 of the N (ε = 0) or N + 1 past samples of y.
+
+The loop's matrices grow with the square of its states: a delay whose closure would need more
+than half the machine's memory is refused before anything is allocated (``ControllerError``
+naming the delay, its states and the memory).
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from scipy.linalg import expm
 
 from ._errors import ControllerError
 
-__all__ = ["delay_split", "delayed_closure"]
+__all__ = ["CLOSURE_BYTES_PER_STATE_SQUARED", "delay_split", "delayed_closure"]
+
+CLOSURE_BYTES_PER_STATE_SQUARED = 20
+"""Memory of one closure and its loop per squared state count (``tracemalloc`` peaks of
+``lfc_loop`` with 206–806 delay states: 17–20 B) [B]."""
 
 
 def delay_split(delay: float, dt: float) -> tuple[int, float]:
@@ -70,6 +79,11 @@ def delayed_closure(a, b_d, b_m, c_y, c_out, d_out_d, d_out_m, dt: float, delay:
     n, p = a.shape[0], c_y.shape[0]
     regs = n_delay + (1 if eps > 0 else 0)  # past samples y_{k-1} … y_{k-regs}
     size = n + regs * p
+    need = CLOSURE_BYTES_PER_STATE_SQUARED * float(size) ** 2
+    limit = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2
+    if need > limit:
+        raise ControllerError(f"delay={delay!r}: {size} states at dt={dt!r} need about {need / 2**30:.3g} GiB "
+                              f"to build the loop, more than half the machine's memory ({limit / 2**30:.3g} GiB)")
 
     def sample(i: int) -> np.ndarray:  # y_{k-i} as a row block of the state z_k
         s = np.zeros((p, size))

@@ -82,7 +82,12 @@ class PiecewiseConstant:
 
     @classmethod
     def step(cls, amplitude: float | np.ndarray, t_step: float, period: float, horizon: float) -> "PiecewiseConstant":
-        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` [s], on a ``period`` grid."""
+        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` >= 0 [s], on a ``period`` grid,
+        to ``horizon`` > 0 [s]."""
+        _check_time("step: t_step", t_step)
+        _check_time("step: horizon", horizon)
+        if not (np.isfinite(period) and period > 0):
+            raise SimulationError(f"step: period={period!r} must be > 0 [s]")
         k = round(t_step / period)
         if abs(k * period - t_step) > 1e-9:
             raise SimulationError(f"step: t_step={t_step!r} is not on the period={period!r} grid")
@@ -98,10 +103,14 @@ class PiecewiseConstant:
         return self.values[:, idx]
 
 
+def _check_time(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not value >= 0 \
+            or not np.isfinite(value):
+        raise SimulationError(f"{name}={value!r} must be a finite number >= 0 [s]")
+
+
 def _check_horizon(horizon: float) -> None:
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.floating)) or not horizon >= 0 \
-            or not np.isfinite(horizon):
-        raise SimulationError(f"horizon={horizon!r} must be a finite number >= 0 [s]")
+    _check_time("horizon", horizon)
 
 
 def _period_samples(period: float, dt: float) -> int:
@@ -115,9 +124,17 @@ def step_input(t: np.ndarray, amplitude: float | np.ndarray, t_step: float = 1.0
     """Step of ``amplitude`` (scalar or per-scenario array) applied at ``t_step`` [s].
 
     Returns shape (batch, n_samples); the step is on the first sample with t ≥ t_step
-    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly).
+    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly). ``t`` [s] is finite and
+    increasing, ``amplitude`` finite, ``t_step`` >= 0.
     """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise SimulationError(f"step_input: t={np.array2string(t, threshold=6)} must be finite and strictly "
+                              "increasing, shape (n_samples,) [s]")
+    _check_time("step_input: t_step", t_step)
     amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
+    if amp.ndim != 1 or not np.all(np.isfinite(amp)):
+        raise SimulationError(f"step_input: amplitude={amplitude!r} must be finite, a scalar or one per scenario")
     on = (t >= t_step - 1e-9).astype(float)
     return amp[:, None] * on[None, :]
 

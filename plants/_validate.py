@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["ParameterError", "PARAMETER_MAX", "PARAMETER_MIN", "require_positive", "require_finite"]
+__all__ = ["ParameterError", "PARAMETER_MAX", "PARAMETER_MIN", "require_parameters", "require_positive", "require_finite"]
 
 PARAMETER_MAX = 1e12
 """Largest admissible plant parameter [its unit]: beyond it the discretised model's
@@ -28,3 +28,9 @@ def require_positive(owner: str, name: str, value: float) -> None:
         raise ParameterError(f"{owner}: {name}={value!r} must be > 0")
     if not PARAMETER_MIN <= value <= PARAMETER_MAX:
         raise ParameterError(f"{owner}: {name}={value!r} must be in [{PARAMETER_MIN:g}, {PARAMETER_MAX:g}]")
+
+
+def require_parameters(owner: str, value: object, cls: type) -> None:
+    """Refuse (``ParameterError`` naming ``p``) anything but a ``cls`` parameter set."""
+    if not isinstance(value, cls):
+        raise ParameterError(f"{owner}: p={value!r} must be a {cls.__name__}")

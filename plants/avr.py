@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 import control as ct
 
-from ._validate import ParameterError, require_positive
+from ._validate import ParameterError, require_parameters, require_positive
 
 __all__ = ["AVRParameters", "APPENDIX_A_AVR", "avr_forward", "avr_sensor", "avr_open_loop"]
 
@@ -59,17 +59,20 @@ APPENDIX_A_AVR = AVRParameters()
 
 def avr_forward(p: AVRParameters = APPENDIX_A_AVR) -> ct.StateSpace:
     """Amplifier·exciter·generator, input ``u`` (exciter command) → output ``Vt`` [p.u.]."""
+    require_parameters("avr_forward", p, AVRParameters)
     g = ct.tf([p.K_a], [p.T_a, 1]) * ct.tf([p.K_e], [p.T_e, 1]) * ct.tf([p.K_g], [p.T_g, 1])
     return ct.ss(g, inputs=["u"], outputs=["Vt"], name="avr_forward")
 
 
 def avr_sensor(p: AVRParameters = APPENDIX_A_AVR) -> ct.StateSpace:
     """Voltage sensor K_r/(1+sT_r), input ``Vt`` → output ``Vs`` [p.u.]."""
+    require_parameters("avr_sensor", p, AVRParameters)
     return ct.ss(ct.tf([p.K_r], [p.T_r, 1]), inputs=["Vt"], outputs=["Vs"], name="avr_sensor")
 
 
 def avr_open_loop(p: AVRParameters = APPENDIX_A_AVR) -> ct.TransferFunction:
     """G(s) of Eq. 15: u → sensed voltage V_s (the DOBC nominal model for the AVR)."""
+    require_parameters("avr_open_loop", p, AVRParameters)
     # Multiplied as transfer functions: converting the state space back would leave
     # 1e-12 round-off numerator terms that break relative-degree checks.
     factors = [(p.K_a, p.T_a), (p.K_e, p.T_e), (p.K_g, p.T_g), (p.K_r, p.T_r)]

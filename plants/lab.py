@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import control as ct
 
-from ._validate import require_positive
+from ._validate import require_parameters, require_positive
 
 __all__ = ["LabParameters", "PAPER_LAB", "lab_plant"]
 
@@ -44,4 +44,5 @@ PAPER_LAB = LabParameters()
 
 def lab_plant(p: LabParameters = PAPER_LAB) -> ct.TransferFunction:
     """The identified lab plant as a transfer function (input ``u``, output ``y``)."""
+    require_parameters("lab_plant", p, LabParameters)
     return ct.tf([p.b0], [1.0, p.a1, p.a0], inputs=["u"], outputs=["y"], name="lab_plant")

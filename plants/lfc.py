@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import control as ct
 
-from ._validate import ParameterError, require_positive
+from ._validate import ParameterError, require_parameters, require_positive
 
 __all__ = ["LFCParameters", "APPENDIX_A_LFC", "lfc_plant", "lfc_nominal_model"]
 
@@ -89,6 +89,7 @@ def lfc_plant(p: LFCParameters = APPENDIX_A_LFC) -> ct.StateSpace:
     array [p.u.]) and ``dP_L`` (load change [p.u.]); outputs ``df`` [Hz], ``dP_DG``
     (diesel power [p.u.]) and ``dP_pv_inj`` (PV power after VSC and filter [p.u.]).
     """
+    require_parameters("lfc_plant", p, LFCParameters)
     gov = _lag(p.T_g, "u_gov", "x_gov", "governor")
     dsl = _lag(p.T_d, "x_gov", "dP_DG", "diesel")
     vsc = _lag(p.T_vsc, "dP_pv", "x_vsc", "vsc")
@@ -109,5 +110,6 @@ def lfc_nominal_model(p: LFCParameters = APPENDIX_A_LFC) -> ct.TransferFunction:
     This is the DOBC nominal model of docs/reproduction.md; with it, Q = 1/(0.01s+1)³
     reproduces Table 3.
     """
+    require_parameters("lfc_nominal_model", p, LFCParameters)
     chain = ct.tf([1.0], [p.T_g, 1.0]) * ct.tf([1.0], [p.T_d, 1.0]) * ct.tf([p.K_p], [p.T_p, 1.0])
     return ct.feedback(chain, 1.0 / p.R)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from plants import (APPENDIX_A_AVR, APPENDIX_A_LFC, AVRParameters, LabParameters, LFCParameters, ParameterError,
-                    avr_open_loop, lab_plant, lfc_nominal_model, lfc_plant)
+                    avr_forward, avr_open_loop, avr_sensor, lab_plant, lfc_nominal_model, lfc_plant)
 
 
 def test_power_system_constants_follow_elgerd():
@@ -58,6 +58,17 @@ def test_lab_plant_dc_gain():
 def test_bad_parameters(cls, kwargs, needle):
     with pytest.raises(ParameterError, match=re.escape(needle)):
         cls(**kwargs)
+
+
+@pytest.mark.parametrize("builder,cls", [
+    (lfc_plant, "LFCParameters"), (lfc_nominal_model, "LFCParameters"), (avr_open_loop, "AVRParameters"),
+    (avr_forward, "AVRParameters"), (avr_sensor, "AVRParameters"), (lab_plant, "LabParameters"),
+], ids=["lfc_plant", "lfc_nominal_model", "avr_open_loop", "avr_forward", "avr_sensor", "lab_plant"])
+@pytest.mark.parametrize("bad", ["x", None, APPENDIX_A_LFC.H], ids=["str", "none", "float"])
+def test_builders_name_a_wrong_parameter_set(builder, cls, bad):
+    # It used to be an AttributeError from deep inside the builder.
+    with pytest.raises(ParameterError, match=re.escape(f"{builder.__name__}: p={bad!r} must be a {cls}")):
+        builder(bad)
 
 
 def test_with_rejects_unknown_name():

@@ -147,3 +147,30 @@ def test_unknown_output(dobc_loop):
 def test_bad_piecewise(kwargs, needle):
     with pytest.raises(SimulationError, match=needle):
         PiecewiseConstant(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"t_step": -1.0}, "t_step=-1.0"),
+    ({"horizon": -5.0}, "horizon=-5.0"),
+    ({"horizon": float("nan")}, "horizon=nan"),
+    ({"period": 0.0}, "period=0.0"),
+    ({"t_step": 1.05}, "t_step=1.05"),
+], ids=["t_step-negative", "horizon-negative", "horizon-nan", "period0", "t_step-off-grid"])
+def test_bad_piecewise_step(kwargs, needle):
+    args = {"amplitude": 0.1, "t_step": 1.0, "period": 0.1, "horizon": 5.0} | kwargs
+    with pytest.raises(SimulationError, match=needle):
+        PiecewiseConstant.step(**args)
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"t": np.array([1.0, 0.0])}, "strictly increasing"),
+    ({"t": np.array([0.0, np.inf])}, "finite"),
+    ({"t": np.zeros((2, 2))}, "shape"),
+    ({"amplitude": np.nan}, "amplitude=nan"),
+    ({"amplitude": np.ones((2, 2))}, "one per scenario"),
+    ({"t_step": -1.0}, "t_step=-1.0"),
+], ids=["t-decreasing", "t-inf", "t-2d", "amplitude-nan", "amplitude-2d", "t_step-negative"])
+def test_bad_step_input(kwargs, needle):
+    args = {"t": np.arange(3) * 0.5, "amplitude": 1.0, "t_step": 1.0} | kwargs
+    with pytest.raises(SimulationError, match=needle):
+        step_input(**args)
