@@ -159,3 +159,9 @@ def test_open_loop_with_the_cut_closes_through_the_delay():
     assert np.array_equal(again.system.A, built.system.A) and np.array_equal(again.system.C, built.system.C)
     with pytest.raises(ControllerError, match="needs a measurement cut"):
         ClosedLoop.from_system(lfc_loop().continuous, 1e-3, delay=0.02)
+
+
+def test_a_delay_too_big_for_the_machine_is_refused_before_allocating():
+    # 1e6 s at dt = 1 ms: 1e9 delay states, 20·(1e9)² B ≈ 1.9e10 GiB; it used to loop over 1e9 registers.
+    with pytest.raises(ControllerError, match=r"delay=1000000.0: 1000000006 states at dt=0.001 need about 1.86e\+10 GiB"):
+        lfc_loop(delay=1e6)
