@@ -15,7 +15,7 @@ from typing import Mapping
 import numpy as np
 
 from ._errors import UnstableLoopError
-from .loops import ClosedLoop
+from .loops import ClosedLoop, require_loop
 
 __all__ = ["Response", "PiecewiseConstant", "simulate", "step_input", "step_responses", "SimulationError"]
 
@@ -82,7 +82,12 @@ class PiecewiseConstant:
 
     @classmethod
     def step(cls, amplitude: float | np.ndarray, t_step: float, period: float, horizon: float) -> "PiecewiseConstant":
-        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` [s], on a ``period`` grid."""
+        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` >= 0 [s], on a ``period`` grid,
+        to ``horizon`` > 0 [s]."""
+        _check_time("step: t_step", t_step)
+        _check_time("step: horizon", horizon)
+        if not (np.isfinite(period) and period > 0):
+            raise SimulationError(f"step: period={period!r} must be > 0 [s]")
         k = round(t_step / period)
         if abs(k * period - t_step) > 1e-9:
             raise SimulationError(f"step: t_step={t_step!r} is not on the period={period!r} grid")
@@ -98,6 +103,16 @@ class PiecewiseConstant:
         return self.values[:, idx]
 
 
+def _check_time(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not value >= 0 \
+            or not np.isfinite(value):
+        raise SimulationError(f"{name}={value!r} must be a finite number >= 0 [s]")
+
+
+def _check_horizon(horizon: float) -> None:
+    _check_time("horizon", horizon)
+
+
 def _period_samples(period: float, dt: float) -> int:
     q = round(period / dt)
     if q < 1 or abs(q * dt - period) > 1e-9 * max(1.0, period):
@@ -109,9 +124,17 @@ def step_input(t: np.ndarray, amplitude: float | np.ndarray, t_step: float = 1.0
     """Step of ``amplitude`` (scalar or per-scenario array) applied at ``t_step`` [s].
 
     Returns shape (batch, n_samples); the step is on the first sample with t ≥ t_step
-    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly).
+    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly). ``t`` [s] is finite and
+    increasing, ``amplitude`` finite, ``t_step`` >= 0.
     """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise SimulationError(f"step_input: t={np.array2string(t, threshold=6)} must be finite and strictly "
+                              "increasing, shape (n_samples,) [s]")
+    _check_time("step_input: t_step", t_step)
     amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
+    if amp.ndim != 1 or not np.all(np.isfinite(amp)):
+        raise SimulationError(f"step_input: amplitude={amplitude!r} must be finite, a scalar or one per scenario")
     on = (t >= t_step - 1e-9).astype(float)
     return amp[:, None] * on[None, :]
 
@@ -209,6 +232,8 @@ def simulate(loop: ClosedLoop, inputs: Mapping[str, object], horizon: float,
     -------
     Response
     """
+    require_loop(loop, "simulate")
+    _check_horizon(horizon)
     if not allow_unstable and not loop.stable:
         raise UnstableLoopError(
             f"loop {loop.name!r} is unstable: spectral radius={loop.spectral_radius:.6f}, "
@@ -267,6 +292,8 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
     numpy.ndarray
         Shape (n_inputs, n_samples) [output unit per input unit], in ``loop.inputs`` order.
     """
+    require_loop(loop, "step_responses")
+    _check_horizon(horizon)
     if output not in loop.outputs:
         raise SimulationError(f"output={output!r} not in loop outputs {list(loop.outputs)}")
     if not loop.stable:
