@@ -2,8 +2,9 @@
 
 All three take the same tasks and return the same results: a chunk's rows depend only on the
 chunk (see :mod:`campaigns.scenarios`), so the executor only changes how fast and where.
-Workers run single-threaded BLAS (parallelism is across workers, as Dask's nanny does it),
-so a chunk is computed with the same kernels whichever pool runs it.
+Every process that runs a task runs BLAS with :data:`~campaigns.threads.BLAS_THREADS` threads
+(parallelism is across workers, as Dask's nanny does it; see :mod:`campaigns.threads`), so a
+chunk is computed with the same kernels, to the last bit, whichever pool runs it.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing.connection import wait as wait_for
 from typing import TypeVar
 
+from .threads import PinnedTask, blas_threads_pinned, pin_blas_threads
+
 __all__ = [
-    "BLAS_THREAD_VARIABLES",
     "DaskExecutor",
     "Executor",
     "ExecutorError",
@@ -34,10 +36,6 @@ __all__ = [
 
 T = TypeVar("T")
 R = TypeVar("R")
-
-BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-"""Set to 1 for worker processes (read by BLAS when it loads, i.e. before numpy is imported)."""
-
 
 class ExecutorError(ValueError):
     """An executor option is invalid or the scheduler cannot be reached (``name=value: what``)."""
@@ -75,22 +73,26 @@ class Executor:
 
 
 class InProcessExecutor(Executor):
-    """Runs every task in this process, one after the other (``--workers 1``)."""
+    """Runs every task in this process, one after the other (``--workers 1``), BLAS pinned per task."""
 
     name = "inprocess"
 
     def map_unordered(self, fn, tasks):
         for task in tasks:
-            yield fn(task)
+            # Per task, not around the loop: the caller's code between two results runs unpinned.
+            with blas_threads_pinned():
+                result = fn(task)
+            yield result
 
 
-def _exit_with_parent() -> None:
-    """Worker initializer: exit as soon as the process that started the pool dies.
+def _start_worker() -> None:
+    """Worker initializer: pin BLAS threads, ignore Ctrl-C, exit as soon as the pool's parent dies.
 
     A killed runner (even SIGKILL) would otherwise leave its idle workers behind forever:
     they block on the task queue, whose write end they hold themselves. The parent sentinel
     (a pipe end that reaches EOF when the parent dies) is watched by a daemon thread.
     """
+    pin_blas_threads()
     # Ctrl-C reaches the whole process group: the runner stops the pool, workers stay quiet.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = multiprocessing.parent_process()
@@ -102,11 +104,6 @@ def _exit_with_parent() -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
-
-
-def _single_threaded_blas() -> None:
-    for var in BLAS_THREAD_VARIABLES:
-        os.environ[var] = "1"
 
 
 class ProcessExecutor(Executor):
@@ -127,11 +124,9 @@ class ProcessExecutor(Executor):
         if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
             raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
         self.workers = workers
-        # The forkserver inherits this environment when it starts (on the first task).
-        _single_threaded_blas()
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["campaigns.scenarios"])
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker)
 
     def map_unordered(self, fn, tasks):
         # At most 2 tasks per worker in flight: results stream back, memory stays flat, and a
@@ -209,7 +204,9 @@ def _is_dask_handshake(data: bytes) -> bool:
 class DaskExecutor(Executor):
     """Dask distributed: an existing scheduler (``address``) or a LocalCluster of ``workers``.
 
-    A LocalCluster runs ``workers`` processes with one thread each. Tasks of a worker that dies
+    A LocalCluster runs ``workers`` processes with one thread each. Every task pins its worker's
+    BLAS threads first (:class:`~campaigns.threads.PinnedTask`), so a remote or restarted
+    worker computes the same bits as this process. Tasks of a worker that dies
     are rescheduled by Dask on the others (up to ``distributed.scheduler.allowed-failures``
     times), so a lost worker costs time, not rows. Workers of a remote cluster must be able
     to import this project.
@@ -262,7 +259,8 @@ class DaskExecutor(Executor):
         from distributed import as_completed
 
         run = uuid.uuid4().hex[:8]
-        futures = [self._client.submit(fn, t, key=f"wc-{run}-{getattr(t, 'id', i)}", pure=False)
+        task = PinnedTask(fn)
+        futures = [self._client.submit(task, t, key=f"wc-{run}-{getattr(t, 'id', i)}", pure=False)
                    for i, t in enumerate(tasks)]
         try:
             for _, result in as_completed(futures, with_results=True):

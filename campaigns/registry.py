@@ -10,6 +10,7 @@ from .paper import TableOutput
 from .paper_tables import PAPER_TABLES, CampaignError, PaperTask, paper_table, run_paper_table
 from .settings import PaperSettings
 from .spec_files import resolve_spec, shipped_specs
+from .threads import blas_threads_pinned
 
 __all__ = [
     "PAPER_TABLES",
@@ -34,6 +35,7 @@ def shipped_campaigns() -> dict[str, str]:
     return out
 
 
+@blas_threads_pinned()
 def run_paper_campaign(name: str, settings: PaperSettings | None = None,
                        progress: Callable[[str], None] | None = None) -> TableOutput:
     """Run a shipped paper campaign's tables in this process and merge their outputs.
@@ -46,6 +48,9 @@ def run_paper_campaign(name: str, settings: PaperSettings | None = None,
         Overrides the spec's settings.
     progress : callable, optional
         Called with each table name before it runs.
+
+    BLAS runs :data:`~campaigns.threads.BLAS_THREADS` threads meanwhile, as in ``wc-campaign run``,
+    so the numbers are the same bits as the CLI's.
     """
     spec = resolve_spec(name)
     if not isinstance(kind_handler(spec.kind), PaperKind):

@@ -20,6 +20,7 @@ from .outputs import now_iso, package_versions, spec_hash
 from .progress import RunProgress
 from .spec import CampaignSpec, SpecError, spec_to_dict
 from .store import Store, StoreError
+from .threads import blas_threads_pinned
 
 __all__ = ["LONG_RESULTS", "SAMPLE_FRACTION", "Progress", "RunSummary", "flat_parameters", "run_campaign"]
 
@@ -111,10 +112,15 @@ def _manifest(spec: CampaignSpec, doc: dict, h: str, executor: Executor, previou
     return m
 
 
+@blas_threads_pinned()
 def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = None, workers: int | None = None,
                  scheduler: str | None = None, dask: bool = False, resume: bool = False, force: bool = False,
                  progress: Progress | None = None, finalize: Callable[[Path], object] | None = None) -> RunSummary:
     """Run ``spec`` into the folder ``out``.
+
+    This process runs BLAS with :data:`~campaigns.threads.BLAS_THREADS` threads until the run
+    ends, as every worker does (:mod:`campaigns.threads`): the results are the same bits
+    whichever executor computes them.
 
     Parameters
     ----------

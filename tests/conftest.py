@@ -2,8 +2,14 @@
 HYPOTHESIS_PROFILE; defined in ``worstcase._profiles`` so that users' suites load the same ones
 (``worstcase.strategies.load_profile``). Tests that fix their own ``max_examples`` keep it
 under either profile.
+
+The test process runs BLAS with the campaigns' thread count (:mod:`campaigns.threads`), so a
+test that compares its own numbers with a worker's compares the same kernels on any CPU and
+whatever ``OPENBLAS_NUM_THREADS`` is exported.
 """
 
+from campaigns.threads import pin_blas_threads
 from worstcase.strategies import load_profile
 
+pin_blas_threads()
 load_profile()
