@@ -61,19 +61,17 @@ class EtaSmoother:
         With ``sample=False`` the interval since the last update is not a sample of the rate
         (a task that skipped most of its planned work): the baseline moves, the rate stays.
 
-        Raises
-        ------
-        ValueError
-            If time or work goes backwards, or ``done`` exceeds ``total``.
+        A progress value outside its range never raises (it would end the run it reports on):
+        ``done`` above ``total`` grows the total to ``done`` (an adaptive search that found
+        more work than planned), and an update with time or work before the last one, or with
+        a value that is not a finite number (then ignored), is no sample of the rate.
         """
-        if not 0 <= done <= total * (1 + 1e-12) + 1e-12:
-            raise ValueError(f"done={done!r}: must be in [0, total={total!r}]")
-        self._remaining = max(0.0, total - done)
-        if self._last is not None:
+        if not all(math.isfinite(v) for v in (now, done, total)):
+            return None
+        done = max(0.0, float(done))
+        self._remaining = max(0.0, float(total) - done)
+        if self._last is not None and sample and now >= self._last[0] and done >= self._last[1]:
             t0, w0 = self._last
-            if now < t0 or done < w0:
-                raise ValueError(f"now={now!r}, done={done!r}: before the last update (now={t0!r}, done={w0!r})")
-        if self._last is not None and sample:
             a = self.alpha
             self._work = (1 - a) * self._work + (done - w0)
             self._time = (1 - a) * self._time + (now - t0)
@@ -139,9 +137,9 @@ class RichProgress(RunProgress):
         self.events += 1
         if self._task is None:
             self._progress.start()
-            self._task = self._progress.add_task(self._label, total=total, completed=done)
+            self._task = self._progress.add_task(self._label, total=max(total, done), completed=done)
         else:
-            self._progress.update(self._task, completed=done)
+            self._progress.update(self._task, completed=done, total=max(total, done))
 
     def eta(self) -> float | None:
         """Seconds left now, None while unknown."""

@@ -179,16 +179,27 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
         seconds = p.seconds or {c: float(w) for c, w in weights.items()}
         work_total = sum(seconds.values()) if seconds else float(total)
         work_done = sum(seconds.get(c, 1.0) for c in done)
+        unit_work = work_total / total if total else 1.0
         tell = _reporter(progress)
         tell(completed, total, work_done, work_total, True)
 
-        def record(result) -> None:
-            nonlocal completed, computed, work_done, work_total
+        def record(result, total_now: int | None = None) -> None:
+            """Store one result; ``total_now``: the kind's revised count of the run's units.
+
+            An adaptive kind learns its count as it goes (tune: the polish evaluations).
+            Whatever a kind says, the totals never fall below what is done: progress is
+            bookkeeping and never ends a run.
+            """
+            nonlocal completed, computed, work_done, work_total, total
             weight = handler.store(store, result, p)
             completed += weight
             computed += 1
             planned, spent = handler.result_seconds(result, p, weight)
             work_done, work_total = work_done + spent, work_total - planned + spent
+            if total_now is not None:
+                work_total += (total_now - total) * unit_work
+                total = total_now
+            total, work_total = max(total, completed), max(work_total, work_done)
             # The first task's interval holds the workers' start-up (processes, imports), not its work.
             tell(completed, total, work_done, work_total, computed > 1 and spent >= SAMPLE_FRACTION * planned)
 
@@ -202,6 +213,9 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
             if isinstance(exc, SpecError) and spec.origin and not exc.file:
                 raise exc.in_file(spec.origin) from None  # a worker found it: name the spec file too
             raise
+        if completed != total:  # an adaptive kind ended before its bound: every unit is done
+            total, work_total = completed, work_done
+            tell(completed, total, work_done, work_total, False)
         files = handler.finish(spec, p, store)
         manifest["units"] = _write_long_results(store)
         files = (*files, LONG_RESULTS)

@@ -423,9 +423,27 @@ class TuneKind(SweepKind):
         return {c for c in done if not c.startswith(POINT_PREFIX)}
 
     def execute(self, executor, work, plan, store, done, record):
+        """Search, then the landscape grid and the reference point, each point evaluated once.
+
+        The plan's total bounds the search's evaluations (generations × population) plus the
+        landscape and the reference; scipy's polish (L-BFGS-B) decides its count as it goes.
+        From the polish on, every result carries the revised total: the points evaluated so
+        far (resumed included) and the landscape and reference points still to come.
+        """
         state: TuneState = plan.detail
         tune = state.problem.tune
         spec = state.problem.base
+        later = _landscape_points(tune) if tune.landscape else []
+        if state.reference is not None:
+            later.append(state.reference)
+        later_ids = {point_id(_snap(v, state.reference)) for v in later}
+        searching = [True]
+
+        def total_now() -> int | None:
+            return None if searching[0] else len(later_ids.union(done, state.results))
+
+        def polishing() -> None:
+            searching[0] = False
 
         def evaluate(batch, origin: str) -> list[float]:
             points = [_snap(tuple(float(v) for v in x), state.reference) for x in batch]
@@ -439,15 +457,16 @@ class TuneKind(SweepKind):
                 else:
                     todo[pid] = TuneTask(pid, values, state.problem)
             for result in executor.map_unordered(evaluate_point, list(todo.values())):
-                record(result)
                 state.results[result.id] = result
+                record(result, total_now())
             seen = {i for i, _ in state.order}
             for pid in dict.fromkeys(ids):
                 if pid not in seen:
                     state.order.append((pid, origin))
             return [state.results[pid].fitness for pid in ids]
 
-        state.outcome = _search(tune, spec.seed, state.reference, evaluate)
+        state.outcome = _search(tune, spec.seed, state.reference, evaluate, polishing)
+        polishing()
         if tune.landscape:
             evaluate(_landscape_points(tune), "landscape")
         if state.reference is not None:
@@ -483,9 +502,17 @@ def _landscape_points(tune: TuneSpec) -> list[tuple[float, ...]]:
     return [tuple(float(v) for v in p) for p in itertools.product(*axes)]
 
 
-def _search(tune: TuneSpec, seed: int, reference, evaluate: Callable) -> dict:
-    """scipy's differential evolution with a generation-wide map (see the module docstring)."""
-    from scipy.optimize import differential_evolution
+def _search(tune: TuneSpec, seed: int, reference, evaluate: Callable, polishing: Callable[[], None]) -> dict:
+    """scipy's differential evolution with a generation-wide map (see the module docstring).
+
+    ``polishing()`` is called when the polish starts, i.e. when the generations are over.
+    """
+    from scipy.optimize import differential_evolution, minimize
+
+    def polish(fun, x0, **options):
+        # scipy's own polish (L-BFGS-B from the best member, within the bounds), announced.
+        polishing()
+        return minimize(fun, x0, method="L-BFGS-B", **options)
 
     bounds = tune.bounds
     x0 = None
@@ -493,7 +520,7 @@ def _search(tune: TuneSpec, seed: int, reference, evaluate: Callable) -> dict:
         x0 = np.array(reference)
     res = differential_evolution(lambda x: evaluate([x], "search")[0], bounds, maxiter=tune.maxiter,
                                  popsize=tune.popsize, tol=tune.tol, mutation=tune.mutation,
-                                 recombination=tune.recombination, rng=seed, polish=tune.polish,
+                                 recombination=tune.recombination, rng=seed, polish=polish if tune.polish else False,
                                  init="latinhypercube", updating="deferred", x0=x0,
                                  workers=lambda _f, xs: evaluate(list(xs), "search"))
     return {"x": [float(v) for v in res.x], "fun": float(res.fun), "nit": int(res.nit), "nfev": int(res.nfev),

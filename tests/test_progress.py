@@ -1,5 +1,6 @@
 """The ETA smoother on fixed synthetic timings, and a paper run whose progress moves per test."""
 
+import math
 from pathlib import Path
 
 import pytest
@@ -61,13 +62,35 @@ def test_bad_alpha_is_refused(alpha):
         EtaSmoother(alpha=alpha)
 
 
-def test_time_or_work_going_backwards_is_refused():
-    eta = EtaSmoother()
+def test_work_beyond_the_total_grows_the_total_and_never_raises():
+    # The crash of issue 18: an adaptive search (tune's polish) finished more than its planned
+    # total. The run goes on: done = total, nothing left, ETA 0.
+    eta = EtaSmoother(alpha=1.0)
+    eta.update(0.0, 0.0, 10.0)
+    eta.update(1.0, 5.0, 10.0)
+    assert eta.update(2.0, 11.0, 10.0) == 0.0
+    # The rate is still the last interval's (6 units in 1 s): with a larger total the ETA is
+    # work left / 6.
+    assert eta.update(3.0, 17.0, 29.0) == pytest.approx(12.0 / 6.0, rel=1e-12)
+
+
+def test_time_or_work_going_backwards_is_no_sample_and_never_raises():
+    eta = EtaSmoother(alpha=1.0)
+    eta.update(0.0, 0.0, 10.0)
+    eta.update(1.0, 2.0, 10.0)  # rate 2/s
+    assert eta.update(0.5, 3.0, 10.0) == pytest.approx(7.0 / 2.0, rel=1e-12)  # clock backwards
+    assert eta.update(1.5, 1.0, 10.0) == pytest.approx(9.0 / 2.0, rel=1e-12)  # work backwards
+    assert eta.rate == pytest.approx(2.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("bad", [{"now": math.nan}, {"done": math.inf}, {"total": -math.inf}, {"done": math.nan}])
+def test_a_non_finite_value_is_ignored(bad):
+    eta = EtaSmoother(alpha=1.0)
+    eta.update(0.0, 0.0, 10.0)
     eta.update(1.0, 2.0, 10.0)
-    with pytest.raises(ValueError, match="before the last update"):
-        eta.update(0.5, 3.0, 10.0)
-    with pytest.raises(ValueError, match="done="):
-        eta.update(2.0, 11.0, 10.0)
+    assert eta.update(**({"now": 2.0, "done": 4.0, "total": 10.0} | bad)) is None
+    assert eta.eta(1.0) == pytest.approx(4.0, rel=1e-12)  # as after the last valid update
+    assert eta.update(2.0, 4.0, 10.0) == pytest.approx(3.0, rel=1e-12)
 
 
 class _Record(RunProgress):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import copy
+import itertools
 import math
 import tomllib
 
@@ -15,6 +16,7 @@ import pytest
 from campaigns import cli
 from campaigns.executors import InProcessExecutor, ProcessExecutor
 from campaigns.kinds import kind_handler
+from campaigns.progress import EtaSmoother, RunProgress
 from campaigns.runner import run_campaign
 from campaigns.spec import SpecError, parse_spec, shipped_spec_path, spec_to_dict
 from campaigns.sources import table3_budgets
@@ -130,12 +132,46 @@ def test_shipped_specs_round_trip():
 # --------------------------------------------------------------------------- the search
 
 
+class _Ticks(RunProgress):
+    """Every (done, total) and work value the runner reports, the work fed to a real ETA smoother."""
+
+    def __init__(self):
+        self.counts, self.work_seen = [], []
+        self.smoother, self._clock = EtaSmoother(), itertools.count()
+
+    def __call__(self, done, total):
+        self.counts.append((done, total))
+
+    def work(self, done_s, total_s, sample=True):
+        self.work_seen.append((done_s, total_s))
+        self.smoother.update(float(next(self._clock)), done_s, total_s, sample)
+
+
 @pytest.fixture(scope="module")
-def small_run(tmp_path_factory):
+def small_ticks():
+    return _Ticks()
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory, small_ticks):
     out = tmp_path_factory.mktemp("tune") / "run"
     spec = _spec(_small())
-    summary = run_campaign(spec, out, executor=InProcessExecutor())
+    summary = run_campaign(spec, out, executor=InProcessExecutor(), progress=small_ticks)
     return spec, out, summary
+
+
+def test_progress_counts_every_evaluation_polish_included(small_run, small_ticks):
+    spec, out, summary = small_run
+    n = len(pd.read_csv(out / "tune.csv"))
+    planned = small_ticks.counts[0][1]
+    assert planned == spec.tune.max_evaluations()
+    # The polish evaluated beyond the generations' bound (issue 18: `run tune` ended with
+    # "done=466.0: must be in [0, total=465.0]"): the total grew with it, never below done.
+    assert n > planned and summary.total == n
+    assert all(done <= total for done, total in small_ticks.counts)
+    assert small_ticks.counts[-1] == (n, n)
+    assert all(done <= total for done, total in small_ticks.work_seen)
+    assert small_ticks.work_seen[-1] == (n, n) and small_ticks.smoother.eta(1e9) == 0.0
 
 
 def test_search_beats_the_paper_tuning_and_stores_every_point(small_run):

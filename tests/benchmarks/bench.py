@@ -33,36 +33,16 @@ Not collected by pytest (no ``test_`` prefix); ``tests/test_bench_smoke.py`` run
 
 from __future__ import annotations
 
-import os
-import sys
-
-_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def _pin_blas_threads(argv: list[str]) -> None:
-    """Set the BLAS thread count from ``--blas-threads`` before numpy is imported."""
-    n = "1"
-    for i, a in enumerate(argv):
-        if a == "--blas-threads" and i + 1 < len(argv):
-            n = argv[i + 1]
-        elif a.startswith("--blas-threads="):
-            n = a.split("=", 1)[1]
-    if n != "0":
-        for var in _BLAS_VARS:
-            os.environ.setdefault(var, n)
-
-
-if __name__ == "__main__":  # must run before numpy loads; importing this module changes nothing
-    _pin_blas_threads(sys.argv[1:])
-
 import argparse
 import csv
 import importlib.metadata
 import math
+import os
 import platform
 import shutil
 import statistics
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -73,6 +53,7 @@ import numpy as np
 
 from campaigns.paper import PAPER_SETTINGS
 from campaigns.table3 import TABLE3_TESTS, Table3Test, table3_sets
+from campaigns.threads import loaded_blas_threads, pin_blas_threads
 from controllers import (
     ClosedLoop,
     PiecewiseConstant,
@@ -638,7 +619,7 @@ def machine() -> str:
     except OSError:
         pass
     load = " ".join(f"{v:.2f}" for v in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a"
-    blas = os.environ.get("OPENBLAS_NUM_THREADS", "library default")
+    blas = ", ".join(str(n) for n in sorted(set(loaded_blas_threads().values())))
     return (f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}; python "
             f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, control "
             f"{ct.__version__}, psy-taliro {_psy_taliro_version() or 'not installed'}; BLAS threads {blas}; "
@@ -718,8 +699,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--backend", choices=("auto", "psy-taliro", "scipy"), default="auto",
                     help="search baseline (auto: psy-taliro when installed, else scipy, said in the notes)")
     ap.add_argument("--blas-threads", type=int, default=1,
-                    help="BLAS threads for both sides (0: library default); set before numpy loads")
+                    help="BLAS threads for both sides and the fresh processes (0: library default)")
     args = ap.parse_args(argv)
+    if args.blas_threads < 0:
+        ap.error(f"--blas-threads={args.blas_threads}: must be >= 0")
+    if args.blas_threads:
+        pin_blas_threads(args.blas_threads)
     s = QUICK if args.quick else FULL
     t0 = time.perf_counter()
     print(lscpu_head(), file=sys.stderr)

@@ -19,21 +19,18 @@ the other benchmarks' rows; columns as :mod:`tests.benchmarks.bench`.
 
 from __future__ import annotations
 
-import os
-import sys
-
-if __name__ == "__main__":  # single-threaded BLAS before numpy loads, as the campaign workers run
-    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(_var, "1")
-
 import argparse
 import csv
 import math
+import os
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from campaigns.threads import blas_threads_pinned, pin_blas_threads
 
 __all__ = ["TARGET_S", "breakdown", "evaluations", "main", "merge_csv"]
 
@@ -75,10 +72,11 @@ def evaluations(n: int, workers: int, baseline: int, seed: int = 2023) -> dict:
         par = {r.id: r.record for r in ex.map_unordered(evaluate_point, tasks)}
     ours = time.perf_counter() - t0
     m = min(baseline, n)
-    t0, c0 = time.perf_counter(), time.process_time()
-    seq = {t.id: evaluate_point(t).record for t in tasks[:m]}
-    base = (time.perf_counter() - t0) * n / max(m, 1)
-    cpu = (time.process_time() - c0) / max(m, 1)
+    with blas_threads_pinned():  # as the workers run
+        t0, c0 = time.perf_counter(), time.process_time()
+        seq = {t.id: evaluate_point(t).record for t in tasks[:m]}
+        base = (time.perf_counter() - t0) * n / max(m, 1)
+        cpu = (time.process_time() - c0) / max(m, 1)
     for pid, rec in seq.items():
         a, b = rec["worst"], par[pid]["worst"]
         if not (a == b or (math.isnan(a) and math.isnan(b))):
@@ -140,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--baseline", type=int, default=50, help="points evaluated in process (scaled to N)")
     ap.add_argument("--quick", action="store_true", help="6 evaluations, 2 baseline points, 1 repeat")
     args = ap.parse_args(argv)
+    pin_blas_threads()  # this process computes as the campaign's workers do
     n, base, reps = (6, 2, 1) if args.quick else (args.evaluations, args.baseline, 5)
     e = evaluations(n, args.workers, base)
     parts = breakdown(reps)
