@@ -1,10 +1,17 @@
 """Every shipped campaign runs end to end, typed as a user types it: ``./scripts/wc run NAME --out DIR``.
 
 Each entry of ``wc-campaign list`` runs its real spec (no reduced size) through the real
-command line in a fresh process, with the progress bar (drawn as on a terminal) and with
-``--quiet``: exit code 0, every output the manifest lists present with its checksum and row
-count, and ``report.html`` beside them. This tier is what caught ``run tune`` ending with
-``done=466.0: must be in [0, total=465.0]`` after minutes of work (issue 18).
+command line in a fresh process, with the progress bar (drawn as on a terminal): exit code 0,
+every output the manifest lists present with its checksum and row count, and ``report.html``
+beside them. This tier is what catches ``run tune`` ending with ``done=466.0: must be in
+[0, total=465.0]`` after minutes of work (issue 18).
+
+Then the same command with ``--quiet``. By default it reruns into the first run's folder with
+``--resume`` (a user's rerun after an interrupt): every chunk is verified and reused, the
+tables and the report are written again, so the quiet path of the command line, the resume
+and the outputs are checked without computing every campaign twice (the quiet run computes
+with the same code minus the bar). ``WC_SHIPPED_QUIET=fresh`` runs the quiet variant from
+scratch into its own folder instead (doubles the tier's time).
 
 Slow: each campaign takes seconds to minutes (the paper and the tune campaigns the longest).
 """
@@ -55,15 +62,35 @@ def _check_outputs(out: Path, name: str) -> None:
     assert "<html" in report and name in report
 
 
-@pytest.mark.parametrize("quiet", [False, True], ids=["progress", "quiet"])
-@pytest.mark.parametrize("name", SHIPPED)
-def test_a_shipped_campaign_runs_end_to_end(name, quiet, tmp_path):
-    out = tmp_path / name
+def _run(name: str, out: Path, *extra: str) -> subprocess.CompletedProcess:
     # The bar drawn as on a terminal (rich reads TTY_COMPATIBLE), as a user at a prompt sees it.
     env = os.environ | {"TTY_COMPATIBLE": "1", "COLUMNS": "120"}
-    run = _wc("run", name, "--out", str(out), *(["--quiet"] if quiet else []), env=env)
-    assert run.returncode == 0, f"exit {run.returncode}\n{run.stderr[-4000:]}"
+    run = _wc("run", name, "--out", str(out), *extra, env=env)
+    assert run.returncode == 0, f"{name} {extra}: exit {run.returncode}\n{run.stderr[-4000:]}"
     assert f"-> {out}" in run.stdout + run.stderr
-    bar = " ETA " in run.stderr
-    assert bar is not quiet, run.stderr[-2000:]
+    assert (" ETA " in run.stderr) is ("--quiet" not in extra), run.stderr[-2000:]
+    return run
+
+
+@pytest.fixture(scope="module", params=SHIPPED)
+def with_progress(request, tmp_path_factory):
+    """A shipped campaign's run with the progress bar: (name, folder, the finished command)."""
+    name = request.param
+    out = tmp_path_factory.mktemp("shipped") / name
+    return name, out, _run(name, out)
+
+
+def test_a_shipped_campaign_runs_with_the_progress_bar(with_progress):
+    name, out, _ = with_progress
+    _check_outputs(out, name)
+
+
+def test_a_shipped_campaign_runs_quiet(with_progress, tmp_path):
+    name, out, _ = with_progress
+    if os.environ.get("WC_SHIPPED_QUIET") == "fresh":
+        out = tmp_path / name
+        _run(name, out, "--quiet")
+    else:
+        run = _run(name, out, "--quiet", "--resume")
+        assert "(0 chunks computed" in run.stdout, run.stdout
     _check_outputs(out, name)
