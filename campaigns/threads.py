@@ -57,10 +57,11 @@ def _check(threads: object) -> int:
     return threads
 
 
-def _limit(threads: int):
+def _limit(threads: int, environment: bool = True):
     """Set the variables, load numpy's and scipy's BLAS, limit every loaded library; returns the controller."""
-    for var in BLAS_THREAD_VARIABLES:
-        os.environ[var] = str(threads)
+    if environment:
+        for var in BLAS_THREAD_VARIABLES:
+            os.environ[var] = str(threads)
     import numpy  # noqa: F401  (its OpenBLAS)
     import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS)
     from threadpoolctl import threadpool_limits
@@ -68,11 +69,13 @@ def _limit(threads: int):
     return threadpool_limits(limits=threads)
 
 
-def pin_blas_threads(threads: int = BLAS_THREADS) -> None:
+def pin_blas_threads(threads: int = BLAS_THREADS, environment: bool = True) -> None:
     """Pin this whole process to ``threads`` BLAS/OpenMP threads, for good (worker processes).
 
-    Idempotent and cheap once pinned. The environment variables stay set, so libraries loaded
-    later and processes started later use the same count.
+    Idempotent and cheap once pinned. With ``environment`` the variables stay set, so
+    libraries loaded later and processes started later use the same count; without, the
+    processes this one starts see the environment it was given (a test suite that starts the
+    command line as a user's shell would).
 
     Raises
     ------
@@ -83,7 +86,7 @@ def pin_blas_threads(threads: int = BLAS_THREADS) -> None:
     _check(threads)
     with _lock:
         if _pinned != threads:
-            _limit(threads)
+            _limit(threads, environment)
             _pinned = threads
 
 

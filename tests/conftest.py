@@ -5,11 +5,12 @@ under either profile.
 
 The test process runs BLAS with the campaigns' thread count (:mod:`campaigns.threads`), so a
 test that compares its own numbers with a worker's compares the same kernels on any CPU and
-whatever ``OPENBLAS_NUM_THREADS`` is exported.
+whatever ``OPENBLAS_NUM_THREADS`` is exported. The environment is left as exported: a test
+that starts ``wc-campaign`` starts it as a user's shell would, and the command pins itself.
 """
 
 from campaigns.threads import pin_blas_threads
 from worstcase.strategies import load_profile
 
-pin_blas_threads()
+pin_blas_threads(environment=False)
 load_profile()

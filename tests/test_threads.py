@@ -111,7 +111,7 @@ def _most(threads: dict[str, int]) -> int:
 
 def test_a_block_sets_the_count_and_restores_the_previous_one():
     pin_blas_threads()  # conftest did; idempotent
-    before = loaded_blas_threads()
+    before, env = loaded_blas_threads(), os.environ.get("OPENBLAS_NUM_THREADS")
     assert set(before.values()) == {BLAS_THREADS}
     with blas_threads_pinned(2):
         assert _most(loaded_blas_threads()) == 2
@@ -119,7 +119,7 @@ def test_a_block_sets_the_count_and_restores_the_previous_one():
         with blas_threads_pinned(2):  # nested at the same count: nothing to do
             assert _most(loaded_blas_threads()) == 2
         assert _most(loaded_blas_threads()) == 2
-    assert loaded_blas_threads() == before and os.environ["OPENBLAS_NUM_THREADS"] == str(BLAS_THREADS)
+    assert loaded_blas_threads() == before and os.environ.get("OPENBLAS_NUM_THREADS") == env
 
 
 def test_a_pinned_task_runs_its_function_in_a_pinned_process():
