@@ -16,11 +16,18 @@ Examples
 
 Bad input (an unknown key, a wrong type, an impossible value, a missing file) prints one line
 ``wc-campaign: error: FILE: key=value: what is wrong`` and exits with status 2.
+
+Ctrl-C at any moment (start-up, worker start-up, the swap of new results, interpreter
+shutdown) prints one line that says whether a run's new results were swapped in or the
+previous ones kept, and exits with status 130; no lock is left behind. A closed stdout
+(``wc-campaign show-results DIR | head -1``) ends the command quietly with status 0.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
+import errno
 import json
 import os
 import signal
@@ -51,15 +58,19 @@ def _started_as_command() -> bool:
             or getattr(main_spec, "name", None) == "campaigns.__main__")
 
 
-if _started_as_command():
+_AS_COMMAND = _started_as_command()
+if _AS_COMMAND:
     signal.signal(signal.SIGINT, _interrupted_while_starting)  # the imports below take seconds
 
+from . import interrupts  # noqa: E402
+from ._lock import release_held  # noqa: E402
 from .executors import ExecutorError  # noqa: E402
 from .kinds import kind_handler  # noqa: E402
+from .outputs import WriteError, sha256_bytes  # noqa: E402
 from .registry import shipped_campaigns  # noqa: E402
 from .sizing import check_size, parse_memory  # noqa: E402
 from .spec import SpecError, resolve_spec, spec_to_dict, to_toml  # noqa: E402
-from .store import Store, StoreError  # noqa: E402
+from .store import MANIFEST, REPORT, Store, StoreError  # noqa: E402
 
 _DEBUG_ENV = "WC_CAMPAIGN_DEBUG"
 
@@ -134,6 +145,54 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _RunOutcome:
+    """What a run has done to its output folder, read from the disk when the run stops early."""
+
+    def __init__(self) -> None:
+        self.out: Path | None = None
+        self.new_manifest: str | None = None
+
+    def finalize(self, staging: Path) -> None:
+        """``run_campaign``'s ``finalize``: remember the new manifest, render the report beside it."""
+        self.new_manifest = sha256_bytes((staging / MANIFEST).read_bytes())
+        _render(staging)
+
+    def swapped_in(self) -> bool:
+        try:
+            return self.new_manifest == sha256_bytes((self.out / MANIFEST).read_bytes())
+        except (OSError, TypeError):
+            return False
+
+    def describe(self) -> str:
+        """``the new results are in place in DIR`` or ``the previous results in DIR are kept ...``."""
+        if self.out is None:
+            return ""
+        if self.swapped_in():
+            return f"the new results are in place in {self.out}"
+        kept = (f"the previous results in {self.out} are kept" if (self.out / MANIFEST).is_file()
+                else f"nothing was written to {self.out}")
+        chunks = Store(self.out).unfinished_chunks()
+        return f"{kept}; {chunks} finished chunks are kept (rerun with --resume)" if chunks else kept
+
+
+def _render(folder: Path) -> Path:
+    from reports import render_report
+
+    try:
+        return render_report(folder)
+    except OSError as exc:
+        if isinstance(exc, WriteError) or exc.filename is not None:
+            raise
+        raise WriteError(exc.errno, exc.strerror, str(folder / REPORT)) from None
+
+
+def _check_scheduler_scheme(address: str) -> None:
+    scheme, sep, _ = address.partition("://")
+    if sep and scheme != "tcp":
+        raise ExecutorError(f"scheduler={address!r}: the {scheme}:// transport is not supported (it needs "
+                            "credentials wc-campaign does not take); give a tcp://HOST:PORT address")
+
+
 def _run(args: argparse.Namespace) -> int:
     from .runner import run_campaign
 
@@ -141,28 +200,31 @@ def _run(args: argparse.Namespace) -> int:
         raise StoreError("--resume and --force: choose one (continue the earlier run, or discard it)")
     if args.scheduler and args.dask:
         raise ExecutorError(f"scheduler={args.scheduler!r}: --scheduler and --dask: choose one")
+    if args.scheduler:
+        _check_scheduler_scheme(args.scheduler)
     spec = resolve_spec(args.campaign)
     if args.seed is not None:
         spec = spec.with_seed(args.seed)
     check_size(spec, args.max_memory, args.workers or os.cpu_count() or 1)  # before anything is allocated
     out = args.out or Path("wc-out") / spec.name
+    outcome: _RunOutcome = args.outcome
+    outcome.out = out
     unit = kind_handler(spec.kind).unit
     from .progress import RichProgress
 
     progress = None if args.quiet else RichProgress(spec.name, unit)
-    from reports import render_report
-
     try:
         # The report is rendered beside the new results and swapped in with them.
         summary = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                               resume=args.resume, force=args.force, progress=progress, finalize=render_report)
+                               resume=args.resume, force=args.force, progress=progress,
+                               finalize=outcome.finalize)
     finally:
         if progress is not None:
             progress.close()
     resumed = f", {summary.skipped} chunks resumed" if summary.skipped else ""
     print(f"{spec.name}: {summary.total} {unit} ({summary.computed} chunks computed{resumed}) "
           f"in {summary.wall_s:.1f} s -> {out}")
-    print(f"{spec.name}: report -> {out / 'report.html'}")
+    print(f"{spec.name}: report -> {out / REPORT}")
     return 0
 
 
@@ -201,10 +263,10 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from reports import render_report
-
-    Store(args.folder).verify()  # checksums and row counts against the manifest
-    path = render_report(args.folder)
+    # Shared with other readers, refused while a run holds the folder: the report describes the
+    # results beside it, and no run swaps them away while it is written.
+    with Store(args.folder).reading():  # checksums, row counts and the manifest's own checksum
+        path = _render(args.folder)
     print(path)
     return 0
 
@@ -212,38 +274,128 @@ def _report(args: argparse.Namespace) -> int:
 def _show_results(args: argparse.Namespace) -> int:
     from .worst_results import stored_worst_cases, worst_cases_document
 
-    if args.format == "json":
-        print(json.dumps(worst_cases_document(args.folder), indent=2, allow_nan=False))
-    else:
-        print(stored_worst_cases(args.folder).to_csv(index=False, float_format="%.10g"), end="")
+    with Store(args.folder).reading():
+        if args.format == "json":
+            text = json.dumps(worst_cases_document(args.folder), indent=2, allow_nan=False) + "\n"
+        else:
+            text = stored_worst_cases(args.folder).to_csv(index=False)  # repr: every float64 bit
+    sys.stdout.write(text)
     return 0
+
+
+_COMMANDS = {"run": _run, "list": lambda a: _list(), "show": _show, "validate": _validate, "report": _report,
+             "show-results": _show_results}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``wc-campaign``; returns the exit status."""
-    if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # from here on: KeyboardInterrupt below
-    args = build_parser().parse_args(argv)
-    commands = {"run": _run, "list": lambda a: _list(), "show": _show, "validate": _validate, "report": _report,
-                "show-results": _show_results}
+    interrupts.forget()
+    if _AS_COMMAND:
+        interrupts.catch_ctrl_c()  # from here on: KeyboardInterrupt, remembered even if a finalizer drops it
+    outcome = _RunOutcome()
+    held = None
     try:
-        return commands[args.command](args)
+        try:
+            code = _dispatch(argv, outcome)
+        finally:
+            held = _hold_ctrl_c()  # a later press waits for the handler of the shutdown below
+        interrupts.raise_if_interrupted()
     except KeyboardInterrupt:
-        print("wc-campaign: interrupted; finished chunks are kept (rerun with --resume)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        code = EXIT_INTERRUPTED
+        _say(_interrupted_line(outcome))
+    finally:
+        release_held()
+    if held is not None:
+        _exit_130_on_ctrl_c(outcome, said=code == EXIT_INTERRUPTED)
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    return code
+
+
+def _dispatch(argv: list[str] | None, outcome: _RunOutcome) -> int:
+    args = build_parser().parse_args(argv)
+    args.outcome = outcome
+    try:
+        code = _COMMANDS[args.command](args)
+        sys.stdout.flush()  # a closed stdout shows here, not in the interpreter's last flush
+        return code
+    except BrokenPipeError:
+        _quiet_stdout()  # `| head` has read what it wanted: as Unix tools do, end quietly
+        return 0
     except (ValueError, OSError) as exc:
         # SpecError, StoreError, ExecutorError, CampaignError and the packages' typed errors all
         # subclass ValueError: bad input, one line, no traceback.
         if os.environ.get(_DEBUG_ENV):
             raise
-        print(f"wc-campaign: error: {_one_line(exc)}", file=sys.stderr)
+        where = outcome.describe() if isinstance(exc, OSError) else ""
+        _say(f"error: {_error_text(exc)}" + (f"; {where}" if where else ""))
         return EXIT_BAD_INPUT
     except Exception as exc:
         if os.environ.get(_DEBUG_ENV):
             raise
-        print(f"wc-campaign: error: {type(exc).__name__}: {_one_line(exc)} (finished chunks are kept; "
-              f"rerun with --resume; {_DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
+        where = outcome.describe()
+        _say(f"error: {type(exc).__name__}: {_one_line(exc)} ({where + '; ' if where else ''}"
+             f"{_DEBUG_ENV}=1 shows the traceback)")
         return EXIT_FAILED
+
+
+def _interrupted_line(outcome: _RunOutcome) -> str:
+    where = outcome.describe()
+    return f"interrupted; {where}" if where else "interrupted"
+
+
+def _say(text: str) -> None:
+    try:
+        print(f"wc-campaign: {text}", file=sys.stderr, flush=True)
+    except OSError:
+        pass  # stderr is closed too: the exit status still tells
+
+
+def _quiet_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass  # stdout is no file descriptor (a test's capture): nothing will flush into a pipe
+
+
+def _hold_ctrl_c():
+    """Block SIGINT (the command's own process only, started as a command); return the old mask."""
+    if not _AS_COMMAND:
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _exit_130_on_ctrl_c(outcome: _RunOutcome, *, said: bool) -> None:
+    """From here to the interpreter's end, Ctrl-C prints one line (unless said) and exits 130 at once."""
+    line = _interrupted_line(outcome)
+
+    def stop(signum, frame) -> None:
+        if not said:
+            _say(line)
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
+        os._exit(EXIT_INTERRUPTED)
+
+    signal.signal(signal.SIGINT, stop)
+
+
+def _ignore_ctrl_c_at_the_very_end() -> None:
+    # Registered first, so run last: the interpreter then resets handlers to the default,
+    # under which a press would kill the process by the signal with a traceback-less -2.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+if _AS_COMMAND:
+    atexit.register(_ignore_ctrl_c_at_the_very_end)
+
+
+def _error_text(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and not isinstance(exc, WriteError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: errno={errno.errorcode.get(exc.errno, exc.errno)}: {exc.strerror}"
+    return _one_line(exc)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -9,6 +9,7 @@ so a chunk is computed with the same kernels whichever pool runs it.
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import signal
 import socket
@@ -109,6 +110,25 @@ def _single_threaded_blas() -> None:
         os.environ[var] = "1"
 
 
+def _start_forkserver_deaf_to_ctrl_c() -> None:
+    """Start the forkserver with SIGINT ignored, so a Ctrl-C during its preload import stays silent.
+
+    The forkserver ignores SIGINT only once its preload is imported; an ignored signal stays
+    ignored across ``exec``. SIGINT is blocked meanwhile, so a press is not lost here: it
+    reaches this process when the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        multiprocessing.forkserver.ensure_running()
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
 class ProcessExecutor(Executor):
     """Local worker processes (:class:`concurrent.futures.ProcessPoolExecutor`).
 
@@ -131,6 +151,7 @@ class ProcessExecutor(Executor):
         _single_threaded_blas()
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["campaigns.scenarios"])
+        _start_forkserver_deaf_to_ctrl_c()
         self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
 
     def map_unordered(self, fn, tasks):

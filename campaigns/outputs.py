@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -18,6 +19,7 @@ from .reference import COMPARISON_COLUMNS
 
 __all__ = [
     "RESULT_KEY_COLUMNS",
+    "WriteError",
     "code_version",
     "csv_bytes",
     "file_mode",
@@ -36,6 +38,17 @@ RESULT_KEY_COLUMNS = ["campaign", "case", "scenario", "controller"]
 _VERSIONED = ("wc-dobc", "numpy", "scipy", "control", "cvxpy", "clarabel", "pandas", "dask", "hypothesis")
 _CODE_PACKAGES = ("plants", "controllers", "worstcase", "campaigns")
 """Packages whose source decides a chunk's rows (hashed into :func:`code_version`)."""
+
+
+class WriteError(OSError):
+    """A file could not be written (a full disk, a read-only folder): ``PATH: errno=ENOSPC: why``.
+
+    Built as ``WriteError(errno, strerror, filename)``; its text is one line naming the path.
+    """
+
+    def __str__(self) -> str:
+        code = errno.errorcode.get(self.errno, self.errno) if self.errno is not None else None
+        return f"{self.filename}: errno={code}: cannot write: {self.strerror}"
 
 
 def _umask() -> int:
@@ -85,11 +98,20 @@ def write_bytes_atomic(data: bytes, path: Path) -> bytes:
     """Write bytes by write-then-rename (fsync before the rename), mode :func:`file_mode`.
 
     A reader (or a run killed at any moment) sees the old file or the new one, never half.
-    Returns ``data`` (callers checksum what they wrote).
+    The temporary file (``.NAME.<random>.tmp`` beside ``path``) is this call's alone and is
+    removed when anything fails. Returns ``data`` (callers checksum what they wrote).
+
+    Raises
+    ------
+    WriteError
+        Naming ``path`` when the folder or the file cannot be written (e.g. a full disk).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise WriteError(exc.errno, exc.strerror, str(exc.filename or path)) from None
     try:
         os.fchmod(fd, file_mode())
         with os.fdopen(fd, "wb") as fh:
@@ -97,15 +119,22 @@ def write_bytes_atomic(data: bytes, path: Path) -> bytes:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, WriteError):
+            raise WriteError(exc.errno, exc.strerror, str(path)) from None
         raise
     return data
 
 
 def csv_bytes(df: pd.DataFrame) -> bytes:
-    """The CSV form of every table the store writes (10 significant digits)."""
-    return df.to_csv(index=False, float_format="%.10g").encode("utf-8")
+    """The CSV form of every table the store writes.
+
+    Floats are written as ``repr`` writes them: the shortest decimal that reads back as the
+    same float64 (at most 17 significant digits), so a stored worst case can be checked to
+    the last bit; pandas reads them back exactly, a spreadsheet reads them as numbers.
+    """
+    return df.to_csv(index=False).encode("utf-8")
 
 
 def write_csv_atomic(df: pd.DataFrame, path: Path) -> bytes:

@@ -31,39 +31,47 @@ Safety rules
   seals during a run). Damaged chunks are recomputed on ``--resume``, never merged;
   :meth:`Store.verify` (``wc-campaign report``) refuses a folder whose files do not match.
   ``report.html`` is the one file without a checksum: it shows the manifest's own checksum.
+  The manifest holds the checksum of its own content (``manifest_sha256``): an edited seed,
+  row count or status is refused as a changed file is.
+* **Readers share, a run excludes.** ``wc-campaign report`` and ``show-results`` hold the
+  folder's lock shared (:meth:`Store.reading`): a run cannot swap in new results while a
+  report describes the old ones, and two reports run side by side.
 """
 
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import logging
 import os
 import pickle
 import shutil
-import signal
 import tempfile
-import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
 import pandas as pd
 
+from . import interrupts
 from ._fs import exchange, fallback_old
 from ._lock import FolderLock, describe
 from .outputs import code_version, file_mode, sha256_bytes, write_bytes_atomic, write_csv_atomic, write_json_atomic
 
-__all__ = ["MANIFEST", "REPORT", "STORE_FORMAT", "TEXT_COLUMNS", "Store", "StoreError", "order_columns"]
+__all__ = ["MANIFEST", "MANIFEST_CHECKSUM", "REPORT", "STORE_FORMAT", "TEXT_COLUMNS", "Store", "StoreError",
+           "manifest_checksum", "order_columns"]
 
 TEXT_COLUMNS = ("campaign", "case", "scenario", "controller", "item", "source", "set", "budget", "method", "status")
 """Columns read back as text (ids like ``012345678901`` must not turn into numbers)."""
 
 MANIFEST = "manifest.json"
 REPORT = "report.html"
-STORE_FORMAT = 2
-"""Manifest layout version (2: file and chunk checksums, staged runs)."""
+STORE_FORMAT = 3
+"""Manifest layout version (2: file and chunk checksums, staged runs; 3: the manifest's own checksum)."""
+MANIFEST_CHECKSUM = "manifest_sha256"
+"""Manifest key holding :func:`manifest_checksum` of the rest of the manifest."""
 
 _CHUNKS = "chunks"
 _MARKER = ".wc-staging"
@@ -84,6 +92,12 @@ def order_columns(df: pd.DataFrame, grid_paths: tuple[str, ...] = ()) -> pd.Data
     first = [c for c in (*_LEADING, *grid_paths, *_METRIC_ORDER) if c in df.columns]
     rest = sorted(c for c in df.columns if c not in first)
     return df[first + rest]
+
+
+def manifest_checksum(manifest: dict) -> str:
+    """sha256 of a manifest's canonical JSON (sorted keys, compact), without :data:`MANIFEST_CHECKSUM`."""
+    doc = {k: v for k, v in manifest.items() if k != MANIFEST_CHECKSUM}
+    return sha256_bytes(json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str).encode())
 
 
 def chunk_tag(spec_hash: str, seed: int) -> str:
@@ -131,8 +145,13 @@ class Store:
         return _read_json(self._real / MANIFEST)
 
     def write_manifest(self, manifest: dict) -> None:
-        """Write the manifest of the run being built (in :attr:`staging`)."""
-        write_json_atomic(manifest, self.manifest_path)
+        """Write the manifest of the run being built (in :attr:`staging`), with its own checksum."""
+        doc = json.loads(json.dumps(manifest, default=str))  # as a reader will parse it
+        write_json_atomic({**doc, MANIFEST_CHECKSUM: manifest_checksum(doc)}, self.manifest_path)
+
+    def unfinished_chunks(self) -> int:
+        """Finished chunks of an unfinished run waiting in :attr:`staging` for ``--resume``."""
+        return len(list((self.staging / _CHUNKS).glob("*.seal.json"))) if self.staging.is_dir() else 0
 
     # ---------------------------------------------------------------- opening
 
@@ -173,6 +192,9 @@ class Store:
         real = self._real
         if real.exists() and not real.is_dir():
             raise StoreError(f"{self.target}: out={str(self.target)!r}: exists and is not a folder")
+        above = next(p for p in real.parents if p.exists())
+        if not above.is_dir():
+            raise StoreError(f"{self.target}: out={str(self.target)!r}: {above} is a file, not a folder")
         if real.is_dir() and os.path.ismount(real):
             raise StoreError(f"{self.target}: out={str(self.target)!r}: is a mount point; a run replaces its output "
                              "folder as a whole, so use a folder inside it")
@@ -229,7 +251,7 @@ class Store:
         # Made under a temporary name, marked, then renamed: a staging folder always has its mark.
         tmp = Path(tempfile.mkdtemp(dir=self._real.parent, prefix=f".{self._real.name}.wc-new-"))
         os.chmod(tmp, file_mode(directory=True))
-        (tmp / _MARKER).write_text(json.dumps({"target": str(self._real)}), encoding="utf-8")
+        write_bytes_atomic(json.dumps({"target": str(self._real)}).encode(), tmp / _MARKER)
         os.rename(tmp, self.staging)
 
     def _seed_from(self, current: dict) -> None:
@@ -398,7 +420,7 @@ class Store:
         if finalize is not None:
             finalize(self.staging)
         self._prune(manifest)
-        with _interrupts_deferred():
+        with interrupts.deferred():
             self._check_owned(self._real)
             # Unmarked from here on: a leftover of this folder is the previous run, never this one.
             (self.staging / _MARKER).unlink()
@@ -420,6 +442,31 @@ class Store:
 
     # ---------------------------------------------------------------- reading a finished folder
 
+    @contextmanager
+    def reading(self) -> Iterator[dict | None]:
+        """Hold the folder's lock shared while the block reads ``DIR``; yield :meth:`verify`'s manifest.
+
+        Runs are kept out (a run refuses to start, and no swap happens) while the block
+        reads, so what it reads is one run's results; other readers share the lock.
+
+        Raises
+        ------
+        LockError
+            If a run holds the folder.
+        StoreError
+            As :meth:`verify`.
+        """
+        try:
+            self._lock.acquire(shared=True)
+        except OSError as exc:
+            if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+                raise
+            # A folder this process cannot write beside: no run of it can swap results in either.
+        try:
+            yield self.verify()
+        finally:
+            self._lock.release()
+
     def verify(self) -> dict | None:
         """Check every file of ``DIR`` against its manifest (``wc-campaign report``).
 
@@ -433,11 +480,17 @@ class Store:
         ------
         StoreError
             Naming the first file that is missing, has another checksum, or (CSV) another
-            row count than the manifest records.
+            row count than the manifest records, or a manifest that fails its own checksum.
         """
         manifest = self.read_manifest()
         if manifest is None or not isinstance(manifest.get("files"), dict):
             return manifest
+        stored = manifest.get(MANIFEST_CHECKSUM)
+        if stored != manifest_checksum(manifest):
+            why = "has no checksum of its own" if stored is None else "does not match its own checksum"
+            raise StoreError(f"{self.target}: file='{MANIFEST}': {MANIFEST_CHECKSUM}={stored!r}: the manifest {why} "
+                             "(edited after the run wrote it, or written before store format 3); rerun the "
+                             "campaign to rebuild it")
         for rel, entry in manifest["files"].items():
             path = self._real / rel
             if not path.is_file():
@@ -530,19 +583,3 @@ def _file_entry(path: Path) -> dict:
     if path.suffix == ".csv":
         entry["rows"] = _csv_rows(data)
     return entry
-
-
-@contextmanager
-def _interrupts_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C until the block is done (the swap and the removal of the old run)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    hits = []
-    previous = signal.signal(signal.SIGINT, lambda *_: hits.append(1))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if hits:
-        raise KeyboardInterrupt

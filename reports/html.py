@@ -610,8 +610,13 @@ def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5)
         sections=sections,
     )
     out = safe_child(folder, REPORT_NAME)
-    tmp = safe_child(folder, f"{REPORT_NAME}.tmp")
-    # Write then rename, so a reader never sees a half-written report.
-    tmp.write_text(page, encoding="utf-8", newline="\n")
-    os.replace(tmp, out)
+    tmp = safe_child(folder, f".{REPORT_NAME}.{os.getpid()}.tmp")
+    # Write then rename, so a reader never sees a half-written report; the temporary is this
+    # process's alone (two reports of one folder never share it) and never left behind.
+    try:
+        tmp.write_text(page, encoding="utf-8", newline="\n")
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return out

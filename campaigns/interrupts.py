@@ -1,0 +1,75 @@
+"""Ctrl-C that is never lost: a SIGINT handler that remembers, and blocks that hold it.
+
+Python runs a signal handler between any two bytecodes, also inside a finalizer (``__del__``,
+a weakref callback), where the ``KeyboardInterrupt`` it raises is printed as "Exception
+ignored" and dropped: the run goes on as if nothing was pressed. :func:`catch_ctrl_c`
+installs a handler that also counts the press, so :func:`raise_if_interrupted` stops the run
+at the next checkpoint (the swap of the new results, the end of a command) even then.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+__all__ = ["catch_ctrl_c", "deferred", "forget", "raise_if_interrupted", "was_interrupted"]
+
+_presses = 0
+
+
+def _on_sigint(signum, frame) -> None:
+    global _presses
+    _presses += 1
+    raise KeyboardInterrupt
+
+
+def _on_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def catch_ctrl_c() -> None:
+    """Make SIGINT raise ``KeyboardInterrupt`` and remember that it came (main thread only)."""
+    if _on_main_thread():
+        signal.signal(signal.SIGINT, _on_sigint)
+
+
+def was_interrupted() -> bool:
+    """True once a Ctrl-C reached :func:`catch_ctrl_c`'s handler (even if its exception was dropped)."""
+    return _presses > 0
+
+
+def forget() -> None:
+    """Clear the record of earlier presses (a new command in the same process)."""
+    global _presses
+    _presses = 0
+
+
+def raise_if_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` when a Ctrl-C came whose exception a finalizer dropped."""
+    if was_interrupted():
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold a Ctrl-C until the block is done; raise it (or one dropped before) at the end.
+
+    The block is entered only when no Ctrl-C is pending: a press that came before it stops
+    the run before the block starts (e.g. before the new results are swapped in).
+    """
+    raise_if_interrupted()
+    if not _on_main_thread():
+        yield
+        return
+    hits = []
+    previous = signal.signal(signal.SIGINT, lambda *_: hits.append(1))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hits:
+        if previous is _on_sigint:
+            _on_sigint(signal.SIGINT, None)
+        raise KeyboardInterrupt
