@@ -29,6 +29,7 @@ import importlib
 import math
 import re
 import sys
+import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -128,7 +129,7 @@ def _read_file(ref: str, base_dir: str) -> ct.StateSpace:
             data = loadmat(path)
     except FileNotFoundError:
         raise SpecError(f"no such file {str(path)!r}", key="model", value=ref) from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # a damaged .npz is not a zip
         raise SpecError(f"cannot be read as {path.suffix} ({exc})", key="model", value=ref) from None
     missing = [k for k in "ABCD" if k not in data]
     if missing:

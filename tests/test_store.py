@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import os
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from campaigns import _fs
-from campaigns._lock import FolderLock, LockError
-from campaigns.outputs import sha256_bytes
-from campaigns.store import Store, StoreError, _is_owned, chunk_tag
+from campaigns._lock import FolderLock, LockError, release_held
+from campaigns.outputs import WriteError, csv_bytes, sha256_bytes, write_bytes_atomic
+from campaigns.store import MANIFEST_CHECKSUM, Store, StoreError, _is_owned, chunk_tag
 
 
 def _open(tmp_path, **kw) -> Store:
@@ -137,3 +140,80 @@ def test_a_file_that_appears_during_a_run_stops_the_swap_and_keeps_the_run(tmp_p
     done, _ = store.open("h" * 16, seed=1, resume=True, force=False)
     assert done == {"00000-aa"}  # the finished chunk waits in the staging folder
     store.close()
+
+
+# --------------------------------------------------------------------------- readers, manifest, precision
+
+def test_readers_share_the_lock_keep_runs_out_and_the_last_one_out_removes_it(tmp_path):
+    path, out = tmp_path / ".lock", tmp_path / "out"
+    first = FolderLock(path, out).acquire(shared=True)
+    second = FolderLock(path, out).acquire(shared=True)  # two reports side by side
+    with pytest.raises(LockError, match=r"in use by a reader"):
+        FolderLock(path, out).acquire()  # a run would swap the results the readers describe
+    first.release()
+    assert path.exists()  # the second reader still holds it
+    second.release()
+    assert not path.exists()
+    run = FolderLock(path, out).acquire()
+    with pytest.raises(LockError, match=rf"in use by pid {os.getpid()} "):
+        FolderLock(path, out).acquire(shared=True)  # no report of a folder a run is writing
+    run.release()
+
+
+def test_release_held_releases_every_lock_of_the_process(tmp_path):
+    locks = [FolderLock(tmp_path / f".lock{i}", tmp_path / "out").acquire(shared=i == 1) for i in range(2)]
+    release_held()
+    assert not any(lock.held for lock in locks) and not list(tmp_path.iterdir())
+
+
+def test_an_edited_manifest_field_is_refused_as_a_changed_file(tmp_path):
+    _complete(_open(tmp_path))
+    out = tmp_path / "out"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert Store(out).verify() == manifest
+    for edit in ({"seed": 2}, {"rows": 99}, {"status": "interrupted"}, {MANIFEST_CHECKSUM: None}):
+        (out / "manifest.json").write_text(json.dumps({**manifest, **edit}, indent=2))
+        with pytest.raises(StoreError, match=rf"file='manifest.json': {MANIFEST_CHECKSUM}="):
+            Store(out).verify()
+    # The checksum is of the content, not of its layout: the same manifest re-indented passes.
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    assert Store(out).verify() == manifest
+
+
+def test_csv_floats_read_back_bit_for_bit_with_at_most_17_digits():
+    rng = np.random.default_rng(18)
+    x = np.concatenate([rng.standard_normal(2000) * 10.0 ** rng.integers(-300, 300, 2000), rng.random(2000),
+                        [3.2601805460671174, 3.260180546069426, 0.1, 5e-324, 1.7976931348623157e308, -0.0]])
+    data = csv_bytes(pd.DataFrame({"x": x}))
+    back = pd.read_csv(io.BytesIO(data))["x"].to_numpy()
+    assert np.array_equal(back.view(np.uint64), x.view(np.uint64))  # every bit, the sign of -0.0 included
+    cells = data.decode().split()[1:]
+    # A spreadsheet reads plain decimals: each cell is a float literal of at most 17 significant digits.
+    assert all(float(c) == v and len(c.lower().split("e")[0].strip("-").replace(".", "").lstrip("0")) <= 17
+               for c, v in zip(cells, x, strict=True))
+
+
+def _fail_fsync_of(name: str, monkeypatch) -> None:
+    real = os.fsync
+
+    def fsync(fd: int) -> None:
+        if name in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+
+
+def test_a_full_disk_names_the_path_and_leaves_no_temporary(tmp_path, monkeypatch):
+    _fail_fsync_of("results.csv", monkeypatch)
+    with pytest.raises(WriteError) as info:
+        write_bytes_atomic(b"x,y\n1,2\n", tmp_path / "results.csv")
+    assert str(info.value) == f"{tmp_path / 'results.csv'}: errno=ENOSPC: cannot write: No space left on device"
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_full_disk_while_locking_leaves_no_lock_file(tmp_path, monkeypatch):
+    _fail_fsync_of(".lock", monkeypatch)
+    with pytest.raises(WriteError, match=r"\.lock: errno=ENOSPC"):
+        FolderLock(tmp_path / ".lock", tmp_path / "out").acquire()
+    assert not list(tmp_path.iterdir())
