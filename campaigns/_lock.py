@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .outputs import WriteError, file_mode, now_iso
 
-__all__ = ["RETRY_S", "FolderLock", "LockError", "release_held"]
+__all__ = ["RETRY_S", "FolderLock", "LockError", "held_locks", "release_held"]
 
 RETRY_S = 2.0
 """How long [s] an attempt retries a lock held exclusively by someone other than a run (a
@@ -148,10 +148,16 @@ class FolderLock:
         self.release()
 
 
-def release_held() -> None:
-    """Release every lock this process still holds (the CLI's last step, whatever stopped it)."""
+def held_locks() -> frozenset[FolderLock]:
+    """The locks this process holds now."""
+    return frozenset(_HELD)
+
+
+def release_held(keep: frozenset[FolderLock] = frozenset()) -> None:
+    """Release every lock this process holds but those in ``keep`` (the CLI's last step, whatever stopped it)."""
     for lock in list(_HELD):
-        lock.release()
+        if lock not in keep:
+            lock.release()
 
 
 def _same_file(path: Path, fd: int) -> bool:

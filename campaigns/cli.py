@@ -63,7 +63,7 @@ if _AS_COMMAND:
     signal.signal(signal.SIGINT, _interrupted_while_starting)  # the imports below take seconds
 
 from . import interrupts  # noqa: E402
-from ._lock import release_held  # noqa: E402
+from ._lock import held_locks, release_held  # noqa: E402
 from .executors import ExecutorError  # noqa: E402
 from .kinds import kind_handler  # noqa: E402
 from .outputs import WriteError, sha256_bytes  # noqa: E402
@@ -293,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     if _AS_COMMAND:
         interrupts.catch_ctrl_c()  # from here on: KeyboardInterrupt, remembered even if a finalizer drops it
     outcome = _RunOutcome()
-    held = None
+    held, callers_locks = None, held_locks()
     try:
         try:
             code = _dispatch(argv, outcome)
@@ -304,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_INTERRUPTED
         _say(_interrupted_line(outcome))
     finally:
-        release_held()
+        release_held(keep=callers_locks)
     if held is not None:
         _exit_130_on_ctrl_c(outcome, said=code == EXIT_INTERRUPTED)
         signal.pthread_sigmask(signal.SIG_SETMASK, held)

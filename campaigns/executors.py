@@ -111,21 +111,16 @@ def _single_threaded_blas() -> None:
 
 
 def _start_forkserver_deaf_to_ctrl_c() -> None:
-    """Start the forkserver with SIGINT ignored, so a Ctrl-C during its preload import stays silent.
+    """Start the forkserver with SIGINT blocked; its first preload ignores it, then unblocks it.
 
-    The forkserver ignores SIGINT only once its preload is imported; an ignored signal stays
-    ignored across ``exec``. SIGINT is blocked meanwhile, so a press is not lost here: it
-    reaches this process when the block ends.
+    The forkserver ignores SIGINT only once its preload is imported, and a Ctrl-C during that
+    import printed its traceback. A blocked signal stays blocked across ``exec``. This process
+    only blocks it meanwhile (never ignores it), so a press here is delivered when the block ends.
     """
-    if threading.current_thread() is not threading.main_thread():
-        multiprocessing.forkserver.ensure_running()
-        return
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         multiprocessing.forkserver.ensure_running()
     finally:
-        signal.signal(signal.SIGINT, handler)
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
@@ -147,10 +142,10 @@ class ProcessExecutor(Executor):
         if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
             raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
         self.workers = workers
-        # The forkserver inherits this environment when it starts (on the first task).
+        # The forkserver inherits this environment when it starts (here, before any task).
         _single_threaded_blas()
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["campaigns.scenarios"])
+        ctx.set_forkserver_preload(["campaigns._quiet_forkserver", "campaigns.scenarios"])
         _start_forkserver_deaf_to_ctrl_c()
         self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
 

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from campaigns import _fs
-from campaigns._lock import FolderLock, LockError, release_held
+from campaigns._lock import FolderLock, LockError, held_locks, release_held
 from campaigns.outputs import WriteError, csv_bytes, sha256_bytes, write_bytes_atomic
 from campaigns.store import MANIFEST_CHECKSUM, Store, StoreError, _is_owned, chunk_tag
 
@@ -161,9 +161,12 @@ def test_readers_share_the_lock_keep_runs_out_and_the_last_one_out_removes_it(tm
 
 
 def test_release_held_releases_every_lock_of_the_process(tmp_path):
+    kept = FolderLock(tmp_path / ".kept", tmp_path / "out").acquire()
     locks = [FolderLock(tmp_path / f".lock{i}", tmp_path / "out").acquire(shared=i == 1) for i in range(2)]
-    release_held()
-    assert not any(lock.held for lock in locks) and not list(tmp_path.iterdir())
+    assert held_locks() == {kept, *locks}
+    release_held(keep=frozenset({kept}))
+    assert not any(lock.held for lock in locks) and [p.name for p in tmp_path.iterdir()] == [".kept"]
+    kept.release()
 
 
 def test_an_edited_manifest_field_is_refused_as_a_changed_file(tmp_path):
@@ -193,19 +196,15 @@ def test_csv_floats_read_back_bit_for_bit_with_at_most_17_digits():
                for c, v in zip(cells, x, strict=True))
 
 
-def _fail_fsync_of(name: str, monkeypatch) -> None:
-    real = os.fsync
-
+def _full_disk(monkeypatch) -> None:
     def fsync(fd: int) -> None:
-        if name in os.readlink(f"/proc/self/fd/{fd}"):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        real(fd)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(os, "fsync", fsync)
 
 
 def test_a_full_disk_names_the_path_and_leaves_no_temporary(tmp_path, monkeypatch):
-    _fail_fsync_of("results.csv", monkeypatch)
+    _full_disk(monkeypatch)
     with pytest.raises(WriteError) as info:
         write_bytes_atomic(b"x,y\n1,2\n", tmp_path / "results.csv")
     assert str(info.value) == f"{tmp_path / 'results.csv'}: errno=ENOSPC: cannot write: No space left on device"
@@ -213,7 +212,7 @@ def test_a_full_disk_names_the_path_and_leaves_no_temporary(tmp_path, monkeypatc
 
 
 def test_a_full_disk_while_locking_leaves_no_lock_file(tmp_path, monkeypatch):
-    _fail_fsync_of(".lock", monkeypatch)
+    _full_disk(monkeypatch)
     with pytest.raises(WriteError, match=r"\.lock: errno=ENOSPC"):
         FolderLock(tmp_path / ".lock", tmp_path / "out").acquire()
     assert not list(tmp_path.iterdir())

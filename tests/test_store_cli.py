@@ -6,6 +6,7 @@ where no signal is involved, as a subprocess (``python -m campaigns.cli``) where
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import http.server
 import json
@@ -25,6 +26,7 @@ import pandas as pd
 import pytest
 
 from campaigns import cli
+from campaigns._lock import FolderLock
 from campaigns.outputs import file_mode
 from campaigns.store import Store
 
@@ -449,3 +451,223 @@ def test_show_results_json_of_a_paper_run_is_the_worstcase_document(tmp_path, ca
     trace.write_text(trace.read_text().replace("0.01,", "0.02,", 1))
     assert cli.main(["show-results", str(out), "--format", "json"]) == 2
     assert "worstcase_test3_DOBC_tv.csv" in _one_error_line(capsys)
+
+
+# --------------------------------------------------------------------------- closed stdout, interrupts, full disk
+
+def test_a_closed_stdout_ends_quietly_with_status_0(tmp_path):
+    spec, out = tmp_path / "wc.toml", tmp_path / "out"
+    spec.write_text(WORST)
+    assert _run(spec, out) == 0
+    for fmt in ("json", "csv"):
+        with subprocess.Popen([sys.executable, "-m", "campaigns.cli", "show-results", str(out), "--format", fmt],
+                              cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+            proc.stdout.close()  # `| head -1` that has read its line: every write meets a closed pipe
+            err = proc.stderr.read().decode()
+            assert (proc.wait(timeout=300), err) == (0, "")
+
+
+def _children(pid: int) -> list[str]:
+    """Command lines of the processes whose parent is ``pid``."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == pid:
+                found.append((stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode())
+        except (OSError, IndexError, ValueError):
+            continue  # the process ended while it was read
+    return found
+
+
+def test_ctrl_c_while_the_forkserver_imports_is_one_line_and_exit_130(slow, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "campaigns.cli", "run", str(slow), "--out", str(out), "--workers",
+                             "2", "--quiet"], cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not any("forkserver" in c for c in _children(proc.pid)):
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no forkserver within 300 s"
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the process group: the importing forkserver too
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err.decode()
+    assert err.decode().splitlines() == [f"wc-campaign: interrupted; nothing was written to {out}"]
+    assert not (tmp_path / ".out.wc-lock").exists()
+
+
+def test_ctrl_c_during_the_swap_says_the_new_results_are_in_place(small, tmp_path, capsys, monkeypatch):
+    from campaigns import store as store_module
+
+    out = tmp_path / "out"
+    assert _run(small, out) == 0
+    before = (out / "manifest.json").read_bytes()
+    swap = store_module.exchange
+
+    def swap_then_press(new: Path, current: Path) -> None:
+        swap(new, current)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(store_module, "exchange", swap_then_press)
+    capsys.readouterr()
+    assert _run(small, out) == 130
+    assert capsys.readouterr().err.splitlines() == [f"wc-campaign: interrupted; the new results are in place in {out}"]
+    assert (out / "manifest.json").read_bytes() != before and Store(out).verify()["status"] == "complete"
+    assert not list(tmp_path.glob(".out.*"))  # lock and the swapped-out previous run gone
+
+
+def test_ctrl_c_before_the_swap_says_the_previous_results_are_kept(small, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    assert _run(small, out) == 0
+    before = _tree(out)
+
+    def press(folder: Path) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_render", press)  # Ctrl-C while the new report is written
+    capsys.readouterr()
+    assert _run(small, out) == 130
+    assert capsys.readouterr().err.splitlines() == [
+        f"wc-campaign: interrupted; the previous results in {out} are kept; 8 finished chunks are kept (rerun with "
+        "--resume)"]
+    assert _tree(out) == before and not (tmp_path / ".out.wc-lock").exists()
+
+
+LATE = """\
+import atexit, os, signal, sys, time
+sys.argv[0] = "wc-campaign"
+from campaigns import cli
+# Registered after the command's own hooks, so run before its last one: during interpreter shutdown.
+atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(300)))
+sys.exit(cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--workers", "1", "--quiet"]))
+"""
+
+
+def test_ctrl_c_during_interpreter_shutdown_is_one_line_and_exit_130(small, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", LATE, str(small), str(out)], cwd=tmp_path, env=ENV,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.splitlines() == [f"wc-campaign: interrupted; the new results are in place in {out}"]
+    assert f"report -> {out / 'report.html'}" in proc.stdout  # what was printed before is flushed
+    assert Store(out).verify()["status"] == "complete" and not (tmp_path / ".out.wc-lock").exists()
+
+
+def _fail_fsync_of(name: str, monkeypatch) -> None:
+    real = os.fsync
+
+    def fsync(fd: int) -> None:
+        if name in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+
+
+def test_a_full_disk_keeps_the_previous_results_and_names_the_path(small, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    assert _run(small, out) == 0
+    before = _tree(out)
+    _fail_fsync_of("results.csv", monkeypatch)  # the disk fills up as the final table is written
+    assert _run(small, out) == 2
+    assert _one_error_line(capsys) == (
+        f"wc-campaign: error: {Store(out).staging / 'results.csv'}: errno=ENOSPC: cannot write: No space left on "
+        f"device; the previous results in {out} are kept; 8 finished chunks are kept (rerun with --resume)")
+    assert _tree(out) == before
+    assert not (tmp_path / ".out.wc-lock").exists() and not list(tmp_path.rglob("*.tmp"))
+    monkeypatch.undo()
+    assert _run(small, out, "--resume") == 0
+    assert (out / "results.csv").read_bytes() == before["results.csv"]
+
+
+def test_a_full_disk_while_the_report_is_written_keeps_the_report(small, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    assert _run(small, out) == 0
+    before = _tree(out)
+    write_text = Path.write_text
+
+    def full(self: Path, *args, **kwargs):
+        if self.name.endswith(".tmp"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return write_text(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    capsys.readouterr()
+    assert cli.main(["report", str(out)]) == 2
+    assert _one_error_line(capsys) == (f"wc-campaign: error: {out / 'report.html'}: errno=ENOSPC: cannot write: No "
+                                       "space left on device")
+    assert _tree(out) == before and not list(tmp_path.glob(".out.*"))
+
+
+def test_a_full_tmpfs_keeps_the_previous_results(small, tmp_path, capsys):
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(disk)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    try:
+        out = disk / "out"
+        assert _run(small, out) == 0
+        before = _tree(out)
+        with open(disk / "filler", "wb") as filler:
+            with pytest.raises(OSError, match="No space left"):
+                while True:
+                    filler.write(b"\0" * 65536)
+                    filler.flush()
+        os.truncate(disk / "filler", os.path.getsize(disk / "filler") - 16384)  # room for a few chunks
+        capsys.readouterr()
+        assert _run(small, out) == 2
+        line = _one_error_line(capsys)
+        assert line.startswith(f"wc-campaign: error: {disk}/") and (
+            f": errno=ENOSPC: cannot write: No space left on device; the previous results in {out} are kept" in line)
+        assert _tree(out) == before
+        assert not (disk / ".out.wc-lock").exists() and not list(disk.rglob("*.tmp"))
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+def test_report_and_show_results_wait_for_no_run_and_refuse_while_one_writes(small, tmp_path, capsys):
+    out = tmp_path / "out"
+    spec = tmp_path / "wc.toml"
+    spec.write_text(WORST)
+    assert _run(spec, out) == 0
+    run = FolderLock(tmp_path / ".out.wc-lock", out).acquire()  # as `wc-campaign run` holds it
+    try:
+        for command in ("report", "show-results"):
+            capsys.readouterr()
+            assert cli.main([command, str(out)]) == 2
+            assert f"in use by pid {os.getpid()} " in _one_error_line(capsys)
+    finally:
+        run.release()
+    with Store(out).reading():  # another report reading the folder: shared, both go ahead
+        assert cli.main(["report", str(out)]) == 0
+    assert not list(tmp_path.glob(".out.*")) and not list(out.glob(".*"))  # no lock, no temporary left
+
+
+def test_an_edited_manifest_is_refused_by_report_and_show_results(tmp_path, capsys):
+    spec, out = tmp_path / "wc.toml", tmp_path / "out"
+    spec.write_text(WORST)
+    assert _run(spec, out) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    (out / "manifest.json").write_text(json.dumps({**manifest, "seed": 99}, indent=2))
+    for command in ("report", "show-results"):
+        capsys.readouterr()
+        assert cli.main([command, str(out)]) == 2
+        assert _one_error_line(capsys).startswith(
+            f"wc-campaign: error: {out}: file='manifest.json': manifest_sha256='{manifest['manifest_sha256']}': the "
+            "manifest does not match its own checksum")
+
+
+def test_out_under_a_file_and_a_tls_scheduler_are_one_line_errors(small, tmp_path, capsys):
+    (tmp_path / "file").write_text("a user's file")
+    assert _run(small, tmp_path / "file" / "out") == 2
+    assert _one_error_line(capsys) == (f"wc-campaign: error: {tmp_path / 'file' / 'out'}: out="
+                                       f"'{tmp_path / 'file' / 'out'}': {tmp_path / 'file'} is a file, not a folder")
+    assert _run(small, tmp_path / "out", "--scheduler", "tls://127.0.0.1:8786") == 2
+    assert "scheduler='tls://127.0.0.1:8786': the tls:// transport is not supported" in _one_error_line(capsys)
+    assert (tmp_path / "file").read_text() == "a user's file" and not (tmp_path / "out").exists()
