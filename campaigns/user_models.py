@@ -121,7 +121,7 @@ def _read_file(ref: str, base_dir: str) -> ct.StateSpace:
     path = Path(base_dir) / ref
     try:
         if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as f:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:  # closed even when damaged
                 data = {k: f[k] for k in f.files}
         else:
             from scipy.io import loadmat

@@ -115,3 +115,48 @@ def test_validate_and_run_reject_a_sweep_loop_that_cannot_be_built(tmp_path, cap
     assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 2
     assert _one_error_line(capsys).startswith(message)
     assert not out.exists()
+
+
+UNSTABLE_NPZ = """\
+[campaign]
+name = "um"
+kind = "sweep"
+
+[plant]
+model = "loop.npz"
+
+[plant.signals]
+dP_pv = "P_solar"
+dP_L = "P_load"
+df = "freq"
+
+[[sources]]
+name = "worst"
+type = "worstcase"
+budget = "test1"
+"""
+
+
+@pytest.mark.parametrize("content", [b"", b"PK\x03\x04 not a zip archive", b"\x93NUMPY truncated"])
+def test_a_damaged_npz_is_one_line_naming_the_file(tmp_path, capsys, content):
+    (tmp_path / "loop.npz").write_bytes(content)
+    spec = tmp_path / "um.toml"
+    spec.write_text(UNSTABLE_NPZ)
+    assert cli.main(["validate", str(spec)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {spec}: plant.model='loop.npz': cannot be "
+                                               "read as .npz"), err
+
+
+def test_validate_never_gives_the_resume_hint(tmp_path, capsys, monkeypatch):
+    from campaigns import kinds
+
+    def broken(spec):
+        raise RuntimeError("a bug in planning")
+
+    monkeypatch.setattr(kinds.kind_handler("paper"), "plan", broken)
+    spec = tmp_path / "p.toml"
+    spec.write_text(PAPER.format(name='"p"', setting=""))
+    assert cli.main(["validate", str(spec)]) == 1  # a failure of the code, not of the input
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["wc-campaign: error: RuntimeError: a bug in planning (WC_CAMPAIGN_DEBUG=1 shows the traceback)"]
