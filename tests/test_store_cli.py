@@ -396,9 +396,9 @@ def test_show_results_prints_the_verified_worst_cases(tmp_path, capsys):
     row = pd.read_csv(out / "results.csv").iloc[0]
     assert doc["campaign"] == "wcs" and case["df_max"] == row["df_max"]
     # Independent check: the worst disturbance, re-simulated at every sample, peaks at the
-    # worst-case value (10 significant digits in the files).
+    # worst-case value; the files keep every float64 digit, so only rounding separates the two.
     peak = max(abs(v) for v in case["response"]["df"])
-    assert peak == pytest.approx(case["df_max"], rel=1e-8)
+    assert peak == pytest.approx(case["df_max"], rel=1e-12, abs=1e-15)
     assert len(case["response"]["t"]) == len(case["response"]["dP_pv"]) == 6001
     assert doc["version"] == 1 and doc["units"]["df_max"] == "Hz"
     assert cli.main(["show-results", str(out), "--format", "csv"]) == 0
@@ -443,7 +443,7 @@ def test_show_results_json_of_a_paper_run_is_the_worstcase_document(tmp_path, ca
         assert case["disturbance"]["period_start_s"] == [1.0 + 0.5 * k for k in range(8)]
         assert len(case["response"]["t"]) == len(case["response"]["df"]) == 501
         # Independent check: the re-simulated response of the worst disturbance peaks at the
-        # value the worst-case engine reports (both written with 10 significant digits).
+        # value the worst-case engine reports (1e-8: two computations of one peak, not one number read twice).
         assert max(map(abs, case["response"]["df"])) == pytest.approx(case["peak_hz"], rel=1e-8)
         assert case["zeta_l_pv"] < 1 < case["zeta_u_pv"]
     # After the checksum check: a changed trace is refused.
