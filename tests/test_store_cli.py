@@ -671,3 +671,13 @@ def test_out_under_a_file_and_a_tls_scheduler_are_one_line_errors(small, tmp_pat
     assert _run(small, tmp_path / "out", "--scheduler", "tls://127.0.0.1:8786") == 2
     assert "scheduler='tls://127.0.0.1:8786': the tls:// transport is not supported" in _one_error_line(capsys)
     assert (tmp_path / "file").read_text() == "a user's file" and not (tmp_path / "out").exists()
+
+
+def test_two_reports_of_one_folder_run_side_by_side(small, tmp_path):
+    out = tmp_path / "out"
+    assert _run(small, out) == 0
+    procs = [_spawn("report", str(out), cwd=tmp_path) for _ in range(2)]
+    results = [(p.communicate(timeout=300)[1].decode(), p.returncode) for p in procs]
+    assert results == [("", 0), ("", 0)]  # readers share the lock; each has its own temporary
+    assert Store(out).verify()["status"] == "complete"
+    assert not list(tmp_path.glob(".out.*")) and not list(out.glob(".*"))
