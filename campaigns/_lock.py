@@ -23,6 +23,7 @@ import time
 import weakref
 from pathlib import Path
 
+from . import interrupts
 from .outputs import WriteError, file_mode, now_iso
 
 __all__ = ["RETRY_S", "FolderLock", "LockError", "held_locks", "release_held"]
@@ -82,6 +83,10 @@ class FolderLock:
         if self.held:
             return self
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        with interrupts.deferred():  # a Ctrl-C here would leave the file, its lock not yet recorded
+            return self._take(shared, info)
+
+    def _take(self, shared: bool, info: dict) -> FolderLock:
         fd = self._locked_fd(fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         self._shared = shared
         if shared:
@@ -125,9 +130,12 @@ class FolderLock:
 
     def release(self) -> None:
         """Remove the lock file (unless other readers hold it) and release the lock (idempotent)."""
-        fd = self._fd
-        if fd is None:
+        if self._fd is None:
             return
+        with interrupts.deferred():  # a Ctrl-C here would leave the file behind
+            self._drop(self._fd)
+
+    def _drop(self, fd: int) -> None:
         try:
             if self._shared:
                 try:

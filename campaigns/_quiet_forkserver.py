@@ -8,5 +8,7 @@ runner stops the pool; workers, forked from here, ignore SIGINT too.
 
 import signal
 
+__all__: list[str] = []  # imported for its effect only
+
 signal.signal(signal.SIGINT, signal.SIG_IGN)  # discards a press pending since the start
 signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})

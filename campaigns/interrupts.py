@@ -54,12 +54,12 @@ def raise_if_interrupted() -> None:
 
 @contextmanager
 def deferred() -> Iterator[None]:
-    """Hold a Ctrl-C until the block is done; raise it (or one dropped before) at the end.
+    """Hold a Ctrl-C until the block is done, then raise it: for steps that must not stop half-way.
 
-    The block is entered only when no Ctrl-C is pending: a press that came before it stops
-    the run before the block starts (e.g. before the new results are swapped in).
+    A lock is taken and its name written, or the new results swapped in, as a whole. Call
+    :func:`raise_if_interrupted` first where a press dropped earlier must keep the block from
+    starting at all.
     """
-    raise_if_interrupted()
     if not _on_main_thread():
         yield
         return

@@ -171,8 +171,8 @@ class Store:
             results that the options do not allow to replace.
         """
         self._check_place()
-        self._lock.acquire(staging=str(self.staging))
         try:
+            self._lock.acquire(staging=str(self.staging))
             if self._lock.stale:
                 log.warning("wc-campaign: broke the stale lock of %s", describe(self._lock.stale))
             self._recover()
@@ -420,6 +420,7 @@ class Store:
         if finalize is not None:
             finalize(self.staging)
         self._prune(manifest)
+        interrupts.raise_if_interrupted()  # a press a finalizer dropped: the previous results stay
         with interrupts.deferred():
             self._check_owned(self._real)
             # Unmarked from here on: a leftover of this folder is the previous run, never this one.

@@ -31,16 +31,16 @@ def _press_and_drop() -> None:
         pass
 
 
-def test_a_dropped_press_stops_the_next_deferred_block_before_it_starts(caught):
+def test_a_dropped_press_is_raised_at_the_next_checkpoint(caught):
     assert not interrupts.was_interrupted()
     _press_and_drop()
     assert interrupts.was_interrupted()
-    entered = []
-    with pytest.raises(KeyboardInterrupt), interrupts.deferred():
-        entered.append(1)
-    assert entered == []  # the swap this block guards never starts
     with pytest.raises(KeyboardInterrupt):
-        interrupts.raise_if_interrupted()
+        interrupts.raise_if_interrupted()  # before the swap: the new results are never swapped in
+    cleaned = []
+    with interrupts.deferred():
+        cleaned.append("lock released")  # clean-up after the press still runs whole, without a second raise
+    assert cleaned == ["lock released"]
 
 
 def test_a_press_inside_a_deferred_block_waits_for_its_end(caught):
