@@ -327,7 +327,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(slow, tmp_path, delay):
     assert code == 130, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("wc-campaign: interrupted"), err
-    assert not out.exists()
+    assert not out.exists() and not (tmp_path / ".out.wc-lock").exists()
 
 
 # --------------------------------------------------------------------------- scheduler handshake
