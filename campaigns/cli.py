@@ -136,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("report", help="render DIR/report.html from a finished campaign folder")
     rep.add_argument("folder", type=Path, help="campaign output folder")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
 
     res = sub.add_parser("show-results", help="print the worst cases of a finished campaign folder (verified)")
     res.add_argument("folder", type=Path, help="campaign output folder")
@@ -152,10 +153,9 @@ class _RunOutcome:
         self.out: Path | None = None
         self.new_manifest: str | None = None
 
-    def finalize(self, staging: Path) -> None:
-        """``run_campaign``'s ``finalize``: remember the new manifest, render the report beside it."""
+    def staged(self, staging: Path) -> None:
+        """Remember the new run's manifest (staged, about to be swapped in)."""
         self.new_manifest = sha256_bytes((staging / MANIFEST).read_bytes())
-        _render(staging)
 
     def swapped_in(self) -> bool:
         try:
@@ -175,11 +175,10 @@ class _RunOutcome:
         return f"{kept}; {chunks} finished chunks are kept (rerun with --resume)" if chunks else kept
 
 
-def _render(folder: Path) -> Path:
-    from reports import render_report
-
+def _render(folder: Path, name: str, quiet: bool) -> Path:
+    """:func:`_render_report`, whose write errors name ``folder/report.html``."""
     try:
-        return render_report(folder)
+        return _render_report(folder, name, quiet)
     except OSError as exc:
         if isinstance(exc, WriteError) or exc.filename is not None:
             raise
@@ -213,11 +212,17 @@ def _run(args: argparse.Namespace) -> int:
     from .progress import RichProgress
 
     progress = None if args.quiet else RichProgress(spec.name, unit)
+
+    def finalize(folder: Path) -> Path:
+        if progress is not None:
+            progress.close()  # one live display at a time: the run's bar ends before the report's
+        outcome.staged(folder)
+        return _render(folder, spec.name, args.quiet)
+
     try:
         # The report is rendered beside the new results and swapped in with them.
         summary = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                               resume=args.resume, force=args.force, progress=progress,
-                               finalize=outcome.finalize)
+                               resume=args.resume, force=args.force, progress=progress, finalize=finalize)
     finally:
         if progress is not None:
             progress.close()
@@ -262,11 +267,31 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _render_report(folder: Path, name: str, quiet: bool) -> Path:
+    """``reports.render_report`` with a progress bar of the figures drawn on stderr (none if ``quiet``)."""
+    from reports import render_report
+
+    from .progress import RichProgress
+
+    if quiet:
+        return render_report(folder)
+    bar = RichProgress(f"{name} report", "figures")
+
+    def step(done: int, total: int) -> None:
+        bar.work(done, total)
+        bar(done, total)
+
+    try:
+        return render_report(folder, progress=step)
+    finally:
+        bar.close()
+
+
 def _report(args: argparse.Namespace) -> int:
     # Shared with other readers, refused while a run holds the folder: the report describes the
     # results beside it, and no run swaps them away while it is written.
     with Store(args.folder).reading():  # checksums, row counts and the manifest's own checksum
-        path = _render(args.folder)
+        path = _render(args.folder, args.folder.name, args.quiet)
     print(path)
     return 0
 

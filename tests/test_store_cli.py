@@ -526,7 +526,7 @@ def test_ctrl_c_before_the_swap_says_the_previous_results_are_kept(small, tmp_pa
     assert _run(small, out) == 0
     before = _tree(out)
 
-    def press(folder: Path) -> None:
+    def press(folder: Path, name: str, quiet: bool) -> None:
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "_render", press)  # Ctrl-C while the new report is written

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from campaigns import cli
 from campaigns.scenarios import plan, run_chunk
-from campaigns.spec import load_spec, parse_spec
+from campaigns.spec import SpecError, load_spec, parse_spec, spec_to_dict
+from campaigns.user_models import load_plant_model
 from controllers import lfc_dobc, lfc_loop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,7 +123,7 @@ BAD = [
     ('model = "usermodels:closed"\n[plant.signals]\ndf = "frequency"', "plant.signals.df='frequency'"),
     ('model = "usermodels:closed"\n[plant.signals]\nfreq = "freq"', "plant.signals.freq='freq': not a harness signal"),
     ('model = "usermodels:closed"\n' + SIGNALS + "[plant.parameters]\nM = 2.0", "plant.parameters={'M': 2.0}"),
-    ('model = "usermodels:unstable"', "plant.model='usermodels:unstable': the loop with model is unstable"),
+    ('model = "usermodels:unstable"', "plant.model='usermodels:unstable': every loop is unstable (1 of 1"),
     ('model = "usermodels:discrete"\n' + SIGNALS, "plant.model='usermodels:discrete': is a discrete model with dt=0.01"),
     ('model = "missing.npz"', "plant.model='missing.npz': no such file"),
     ('model = "bad.npz"', "plant.model='bad.npz': inconsistent matrices"),
@@ -167,3 +168,234 @@ def test_fuzzed_model_references_are_rejected_in_one_line(tmp_path, capsys, ref)
         assert code == 0
         return
     assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1 and "plant." in err and "Traceback" not in err, err
+
+
+# --------------------------------------------------------------------------- a changed model is another spec
+
+HELPED = '''
+from controllers import Integral, lfc_dobc, lfc_loop
+from plants import APPENDIX_A_LFC
+from inertia import H
+
+
+def closed_loop():
+    p = APPENDIX_A_LFC.with_(H=H)
+    return lfc_loop(p, Integral(0.2), lfc_dobc(p)).continuous
+'''
+
+STEP = '[[sources]]\nname = "step"\ntype = "steps"\ndP_L = 0.1\n'
+
+
+def _peak(folder: Path) -> float:
+    import pandas as pd
+
+    return float(pd.read_csv(folder / "results.csv")["df_max"].iloc[0])
+
+
+def _changed_model_case(tmp_path: Path, kind: str):
+    """A spec and a function that changes a file its model loads (a helper module, or the .mat itself)."""
+    if kind == "module":
+        (tmp_path / "mine.py").write_text(HELPED)
+        (tmp_path / "inertia.py").write_text("H = 1.0\n")
+        plant = 'model = "mine:closed_loop"'
+        # Another size too: a change of content alone within one clock tick would leave the file's stat as it was.
+        return plant, lambda: (tmp_path / "inertia.py").write_text("H = 2.000\n")
+    from scipy.io import savemat
+
+    def save(h: float) -> None:
+        from plants import APPENDIX_A_LFC
+
+        p = APPENDIX_A_LFC.with_(H=h)
+        c = lfc_loop(p, dobc=lfc_dobc(p)).continuous
+        savemat(tmp_path / "loop.mat", {"A": c.A, "B": c.B, "C": c.C, "D": c.D,
+                                        "inputs": np.array(list(c.input_labels)),
+                                        "outputs": np.array(list(c.output_labels))})
+
+    save(1.0)
+    return 'model = "loop.mat"', lambda: save(2.0)
+
+
+def _builtin_step_peak(h: float) -> float:
+    """The DOBC row of the built-in LFC loop at inertia ``h`` under the STEP source (the independent value)."""
+    doc = {"campaign": {"name": "b", "kind": "sweep"}, "plant": {"preset": "APPENDIX_A_LFC", "H": h},
+           "controllers": [{"name": "Integral", "type": "integral", "K_i": 0.2},
+                           {"name": "DOBC", "type": "dobc", "base": "Integral", "q_order": 3, "q_lambda": 0.01}],
+           "sources": [{"name": "step", "type": "steps", "dP_L": 0.1}]}
+    return {r["controller"]: r["df_max"] for r in _rows(parse_spec(doc))}["DOBC"]
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    capsys.readouterr()
+    code = cli.main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("kind", ["module", "mat"])
+def test_a_changed_model_file_is_another_spec_and_never_resumed(tmp_path, capsys, monkeypatch, kind):
+    plant, change = _changed_model_case(tmp_path, kind)
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    monkeypatch.chdir(tmp_path)
+    run = ("run", "spec.toml", "--workers", "1", "--quiet", "--out")
+    assert _cli(capsys, *run, "out")[0] == 0
+    before = _peak(tmp_path / "out")
+    # 10 significant digits in results.csv: 1e-9 relative.
+    assert before == pytest.approx(_builtin_step_peak(1.0), rel=1e-9)
+    code, out, _ = _cli(capsys, *run, "out", "--resume")
+    assert code == 0 and "0 chunks computed, 1 chunks resumed" in out, out
+    change()
+    # The edit changes the spec hash: --resume meets another spec's results and keeps them, in one line.
+    code, _, err = _cli(capsys, *run, "out", "--resume")
+    assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1 and "another spec" in err, err
+    assert _peak(tmp_path / "out") == before
+    code, out, _ = _cli(capsys, *run, "out", "--force")
+    assert code == 0 and "1 chunks computed)" in out, out
+    # Twice the inertia: the recomputed row is the edited model's, as the built-in plant with H = 2 gives it.
+    assert _peak(tmp_path / "out") == pytest.approx(_builtin_step_peak(2.0), rel=1e-9)
+    assert _peak(tmp_path / "out") < 0.9 * before
+    import json
+
+    files = json.loads((tmp_path / "out" / "manifest.json").read_text())["spec"]["plant"]["files"]
+    assert sorted(files) == (["inertia.py", "mine.py"] if kind == "module" else ["loop.mat"])
+
+
+def test_a_spec_pinning_files_refuses_other_content(tmp_path, capsys, monkeypatch):
+    plant, change = _changed_model_case(tmp_path, "module")
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    monkeypatch.chdir(tmp_path)
+    code, shown, _ = _cli(capsys, "show", "spec.toml")
+    assert code == 0 and '"inertia.py" = "' in shown
+    (tmp_path / "pinned.toml").write_text(shown)
+    assert _cli(capsys, "validate", "pinned.toml")[0] == 0
+    change()
+    code, _, err = _cli(capsys, "validate", "pinned.toml")
+    assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1, err
+    assert "pinned.toml: plant.files.inertia.py=" in err and "the file has changed" in err
+
+
+# --------------------------------------------------------------------------- unstable points are rows
+
+SCALAR = '''
+import control as ct
+
+
+def scalar(a=-1.0):
+    """d(df)/dt = a df + dP_pv + dP_L: stable for a < 0, spectral radius exp(a dt) at dt."""
+    return ct.ss([[a]], [[1.0, 1.0]], [[1.0]], [[0.0, 0.0]], inputs=["dP_pv", "dP_L"], outputs=["df"])
+'''
+
+
+def _scalar_spec(tmp_path: Path, values: list[float]) -> Path:
+    (tmp_path / "scalar.py").write_text(SCALAR)
+    path = tmp_path / "scalar.toml"
+    path.write_text('[campaign]\nname = "sc"\nkind = "sweep"\n\n[plant]\nmodel = "scalar:scalar"\n'
+                    f'[plant.parameters]\na = -1.0\n\n[loop]\ndt = 0.001\nhorizon = 30.0\n\n{STEP}\n'
+                    f'[grid]\n"plant.parameters.a" = {values!r}\n')
+    return path
+
+
+def test_unstable_grid_points_of_a_user_model_are_rows(tmp_path, capsys):
+    path = _scalar_spec(tmp_path, [-1.0, 0.5])
+    assert cli.main(["run", str(path), "--workers", "1", "--quiet", "--out", str(tmp_path / "out")]) == 0, \
+        capsys.readouterr().err
+    import pandas as pd
+
+    stable, unstable = pd.read_csv(tmp_path / "out" / "results.csv").to_dict("records")
+    # 1/(s+1) under a 0.1 step at t = 1 s: peak 0.1 (1 - e^-29) at t = 30 s, exact at the ZOH samples.
+    assert stable["stable"] and stable["df_max"] == pytest.approx(0.1, rel=1e-9)
+    # ZOH maps the pole a to exp(a dt); 1e-9 relative covers the 10 digits of the CSV.
+    assert not unstable["stable"] and unstable["spectral_radius"] == pytest.approx(np.exp(0.5e-3), rel=1e-9)
+    assert np.isnan(unstable["df_max"])
+
+
+def test_a_user_model_with_every_point_unstable_is_refused(tmp_path, capsys):
+    path = _scalar_spec(tmp_path, [0.5, 2.0])
+    assert cli.main(["validate", str(path)]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: plant.model='scalar:scalar': every loop is unstable (2 of 2" in err
+    assert f"spectral radius={np.exp(0.5e-3):.6g}" in err, err
+
+
+# --------------------------------------------------------------------------- a model module is code that runs
+
+TOP_LEVEL = [
+    ("import sys\nsys.exit(0)\n", "importing 'boom' called sys.exit(0)"),
+    ("raise KeyboardInterrupt\n", "importing 'boom' raised KeyboardInterrupt"),
+    ("raise RuntimeError('no licence server')\n", "importing 'boom' raised RuntimeError: no licence server"),
+    ("def model():\n    raise SystemExit(3)\n", "calling boom:model called sys.exit(3)"),
+    ("def model():\n    raise ZeroDivisionError('x')\n", "calling boom:model raised ZeroDivisionError: x"),
+]
+
+
+@pytest.mark.parametrize(("code", "text"), TOP_LEVEL, ids=[t[1].split(" ")[-1] for t in TOP_LEVEL])
+@pytest.mark.parametrize("command", ["show", "validate", "run"])
+def test_whatever_a_model_module_raises_or_exits_with_is_one_line(tmp_path, capsys, code, text, command):
+    import re
+
+    # A module name of its own: this process keeps every module it imported (Python's import cache).
+    name = "boom_" + re.sub(r"\W", "_", tmp_path.name)
+    text = text.replace("boom", name)
+    (tmp_path / f"{name}.py").write_text(code)
+    path = tmp_path / "boom.toml"
+    path.write_text(f'[campaign]\nname = "b"\nkind = "sweep"\n\n[plant]\nmodel = "{name}:model"\n\n{STEP}')
+    args = [command, str(path)] + (["--out", str(tmp_path / "out")] if command == "run" else [])
+    capsys.readouterr()
+    assert cli.main(args) == cli.EXIT_BAD_INPUT
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and f"{path}: plant.model='{name}:model': {text}" in err, err
+    assert not (tmp_path / "out").exists() and "resume" not in err
+
+
+def test_a_worker_refuses_a_model_file_changed_since_the_spec_was_read(tmp_path):
+    import pickle
+    import subprocess
+    import sys
+
+    plant, change = _changed_model_case(tmp_path, "module")
+    (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    spec = load_spec(tmp_path / "spec.toml")
+    change()
+    # What a worker process does with the pickled spec: import the model anew and compare its files.
+    worker = "import pickle, sys\nfrom campaigns.user_models import load_plant_model\n" \
+             "load_plant_model(pickle.loads(sys.stdin.buffer.read()))\n"
+    done = subprocess.run([sys.executable, "-c", worker], input=pickle.dumps(spec.plant), capture_output=True,
+                          timeout=120)
+    assert done.returncode == 1 and b"SpecError: files.inertia.py=" in done.stderr
+    assert b"the file has changed" in done.stderr
+
+
+@pytest.mark.parametrize("kind", ["module", "mat"])
+def test_one_process_loads_an_edited_model_again(tmp_path, kind):
+    plant, change = _changed_model_case(tmp_path, kind)
+    path = tmp_path / "spec.toml"
+    path.write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
+    before = load_spec(path)
+    (row_before,) = _rows(before)
+    change()
+    after = load_spec(path)
+    (row_after,) = _rows(after)
+    assert after.plant.files != before.plant.files and spec_to_dict(after) != spec_to_dict(before)
+    # Same process, edited file: the H = 2 loop, exactly as the built-in plant with H = 2 gives it.
+    builtin = _builtin_step_peak(2.0)
+    # The module case is the built-in loop's own matrices (exact); the .mat holds them in float64 (exact too).
+    assert row_after["df_max"] == pytest.approx(builtin, rel=1e-12) and row_after["df_max"] < 0.9 * row_before["df_max"]
+    with pytest.raises(SpecError, match=r"^files\..*: the file has changed"):
+        load_plant_model(before.plant)  # the old spec object names content that is gone
+
+
+def test_a_nominal_module_is_fingerprinted_with_the_plant(tmp_path):
+    import hashlib
+
+    (tmp_path / "first_order.py").write_text(
+        "import control as ct\n\n\ndef plant():\n"
+        "    return ct.ss([[-1.0]], [[1.0, 1.0, 1.0]], [[1.0]], [[0.0, 0.0, 0.0]], inputs=['dP_pv', 'dP_L', 'u'],"
+        " outputs=['df'])\n")
+    (tmp_path / "nominal_model.py").write_text("import control as ct\n\n\ndef g():\n    return ct.tf([1.0], [1.0, 1.0])\n")
+    path = tmp_path / "open.toml"
+    path.write_text('[campaign]\nname = "o"\nkind = "sweep"\n\n[plant]\nmodel = "first_order:plant"\n'
+                    'nominal = "nominal_model:g"\n\n[[controllers]]\nname = "Integral"\ntype = "integral"\nK_i = 0.2\n\n'
+                    '[[controllers]]\nname = "DOBC"\ntype = "dobc"\nbase = "Integral"\nq_order = 1\nq_lambda = 0.05\n\n'
+                    + STEP)
+    files = dict(load_spec(path).plant.files)
+    assert files == {name: hashlib.sha256((tmp_path / name).read_bytes()).hexdigest()
+                     for name in ("first_order.py", "nominal_model.py")}
