@@ -598,7 +598,7 @@ def test_a_full_disk_while_the_report_is_written_keeps_the_report(small, tmp_pat
 
     monkeypatch.setattr(Path, "write_text", full)
     capsys.readouterr()
-    assert cli.main(["report", str(out)]) == 2
+    assert cli.main(["report", str(out), "--quiet"]) == 2
     assert _one_error_line(capsys) == (f"wc-campaign: error: {out / 'report.html'}: errno=ENOSPC: cannot write: No "
                                        "space left on device")
     assert _tree(out) == before and not list(tmp_path.glob(".out.*"))
@@ -676,7 +676,7 @@ def test_out_under_a_file_and_a_tls_scheduler_are_one_line_errors(small, tmp_pat
 def test_two_reports_of_one_folder_run_side_by_side(small, tmp_path):
     out = tmp_path / "out"
     assert _run(small, out) == 0
-    procs = [_spawn("report", str(out), cwd=tmp_path) for _ in range(2)]
+    procs = [_spawn("report", str(out), "--quiet", cwd=tmp_path) for _ in range(2)]
     results = [(p.communicate(timeout=300)[1].decode(), p.returncode) for p in procs]
     assert results == [("", 0), ("", 0)]  # readers share the lock; each has its own temporary
     assert Store(out).verify()["status"] == "complete"
