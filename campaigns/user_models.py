@@ -47,6 +47,7 @@ import re
 import signal
 import sys
 import threading
+import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -230,7 +231,7 @@ def _read_file(ref: str, base_dir: str) -> tuple[ct.StateSpace, bytes]:
             data = loadmat(io.BytesIO(raw))
     except FileNotFoundError:
         raise SpecError(f"no such file {str(path)!r}", key="model", value=ref) from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # a damaged .npz is not a zip
         raise SpecError(f"cannot be read as {path.suffix} ({exc})", key="model", value=ref) from None
     missing = [k for k in "ABCD" if k not in data]
     if missing:
