@@ -28,6 +28,7 @@ __all__ = [
     "sha256_bytes",
     "sort_results",
     "spec_hash",
+    "study_hash",
     "write_bytes_atomic",
     "write_csv_atomic",
     "write_json_atomic",
@@ -162,6 +163,17 @@ def spec_hash(spec: dict) -> str:
     """SHA-256 of a canonical JSON form of a resolved spec (first 16 hex digits)."""
     blob = json.dumps(spec, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def study_hash(spec: dict) -> str:
+    """:func:`spec_hash` of a resolved spec without the contents of the files it loads (``plant.files``).
+
+    Two runs with the same study hash and different spec hashes ask the same question of an
+    edited model or data file: ``--resume`` recomputes every chunk of such a run instead of
+    refusing it as another spec's.
+    """
+    plant = {k: v for k, v in spec.get("plant", {}).items() if k != "files"}
+    return spec_hash({**spec, "plant": plant})
 
 
 def sort_results(df: pd.DataFrame) -> pd.DataFrame:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .executors import Executor, make_executor
 from .kinds import kind_handler
-from .outputs import now_iso, package_versions, spec_hash
+from .outputs import now_iso, package_versions, spec_hash, study_hash
 from .progress import RunProgress
 from .spec import CampaignSpec, SpecError, spec_to_dict
 from .store import Store, StoreError
@@ -102,7 +102,7 @@ def _reporter(progress: Progress | None) -> Callable[[int, int, float, float, bo
 def _manifest(spec: CampaignSpec, doc: dict, h: str, executor: Executor, previous: dict | None) -> dict:
     now = now_iso()
     m = {"campaign": spec.name, "description": spec.description, "kind": spec.kind, "origin": spec.origin,
-         "spec_hash": h, "seed": spec.seed, "spec": doc, "versions": package_versions(),
+         "spec_hash": h, "study_hash": study_hash(doc), "seed": spec.seed, "spec": doc, "versions": package_versions(),
          "started": now, "finished": None, "status": "running", "resumed": [], **executor.describe()}
     params = kind_handler(spec.kind).manifest_parameters(spec)
     m["parameters"] = flat_parameters(doc) if params is None else params
@@ -164,7 +164,7 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
         # Before the folder is touched: a scheduler that cannot be reached must cost nothing.
         executor = make_executor(workers, scheduler, dask, n_tasks=len(tasks))
     try:
-        done, previous = store.open(h, seed=spec.seed, resume=resume, force=force)
+        done, previous = store.open(h, seed=spec.seed, resume=resume, force=force, study=study_hash(doc))
         stale = handler.stale(done, p)
         if stale:
             raise StoreError(f"{out}: chunks={sorted(stale)[:3]}: not part of this spec's plan; use another --out "

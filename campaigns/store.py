@@ -155,14 +155,17 @@ class Store:
 
     # ---------------------------------------------------------------- opening
 
-    def open(self, spec_hash: str, *, seed: int = 0, resume: bool, force: bool) -> tuple[set[str], dict | None]:
+    def open(self, spec_hash: str, *, seed: int = 0, resume: bool, force: bool,
+             study: str | None = None) -> tuple[set[str], dict | None]:
         """Lock the folder, prepare the staging folder and return (finished chunk ids, previous manifest).
 
         Without ``resume`` or ``force``, a folder holding a *complete* run of the same spec is
         recomputed (beside it: the old results stay until the new ones are complete); an
         unfinished run, or another spec's results, is refused. ``resume`` continues an
         unfinished run, or starts from the verified chunks of a complete one. ``force``
-        discards this store's earlier results (never files it did not write).
+        discards this store's earlier results (never files it did not write). With ``resume``, a
+        run of the same ``study`` (:func:`campaigns.outputs.study_hash`: the same spec with an
+        edited model or data file) is recomputed in full: none of its chunks carries this spec's tag.
 
         Raises
         ------
@@ -178,7 +181,7 @@ class Store:
             self._recover()
             current = self._check_owned(self._real)
             self._tag = chunk_tag(spec_hash, seed)
-            previous = self._prepare(current, spec_hash, resume=resume, force=force)
+            previous = self._prepare(current, spec_hash, resume=resume, force=force, study=study)
             return self._verified_chunks(), previous
         except BaseException:
             self._lock.release()
@@ -216,9 +219,15 @@ class Store:
                 # The previous results, swapped out by a run killed before it removed them.
                 self._remove_owned(remnant)
 
-    def _prepare(self, current: dict | None, spec_hash: str, *, resume: bool, force: bool) -> dict | None:
+    def _prepare(self, current: dict | None, spec_hash: str, *, resume: bool, force: bool,
+                 study: str | None) -> dict | None:
         staged = _read_json(self.staging / MANIFEST) if self.staging.is_dir() else None
         n_done = len(current.get("chunk_files", {})) if current else 0
+        if resume and self._model_edited(staged, spec_hash, study):
+            self._remove_owned(self.staging)
+            staged = None
+        if resume and self._model_edited(current, spec_hash, study):
+            current = None
         if self.staging.is_dir() and not force:
             other = staged is not None and staged.get("spec_hash") != spec_hash
             if resume and not other:
@@ -246,6 +255,15 @@ class Store:
             self._seed_from(current)
             return current
         return None
+
+    def _model_edited(self, manifest: dict | None, spec_hash: str, study: str | None) -> bool:
+        """Whether ``manifest`` is a run of this study whose model or data files have changed since."""
+        edited = (manifest is not None and study is not None and manifest.get("study_hash") == study
+                  and manifest.get("spec_hash") != spec_hash)
+        if edited:
+            log.warning("wc-campaign: %s: a file the model loads has changed since run %s; recomputing every chunk",
+                        self.target, manifest.get("spec_hash"))
+        return edited
 
     def _new_staging(self) -> None:
         # Made under a temporary name, marked, then renamed: a staging folder always has its mark.

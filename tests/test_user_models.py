@@ -232,27 +232,27 @@ def _cli(capsys, *args: str) -> tuple[int, str, str]:
 
 
 @pytest.mark.parametrize("kind", ["module", "mat"])
-def test_a_changed_model_file_is_another_spec_and_never_resumed(tmp_path, capsys, monkeypatch, kind):
+def test_a_changed_model_file_is_recomputed_on_resume(tmp_path, capsys, monkeypatch, kind):
     plant, change = _changed_model_case(tmp_path, kind)
     (tmp_path / "spec.toml").write_text(f'[campaign]\nname = "um"\nkind = "sweep"\n\n[plant]\n{plant}\n{STEP}')
     monkeypatch.chdir(tmp_path)
     run = ("run", "spec.toml", "--workers", "1", "--quiet", "--out")
     assert _cli(capsys, *run, "out")[0] == 0
     before = _peak(tmp_path / "out")
-    # 10 significant digits in results.csv: 1e-9 relative.
+    # results.csv keeps float64 round-trip digits; the two loops are built by different code paths: 1e-9 relative.
     assert before == pytest.approx(_builtin_step_peak(1.0), rel=1e-9)
     code, out, _ = _cli(capsys, *run, "out", "--resume")
     assert code == 0 and "0 chunks computed, 1 chunks resumed" in out, out
     change()
-    # The edit changes the spec hash: --resume meets another spec's results and keeps them, in one line.
-    code, _, err = _cli(capsys, *run, "out", "--resume")
-    assert code == cli.EXIT_BAD_INPUT and err.count("\n") == 1 and "another spec" in err, err
-    assert _peak(tmp_path / "out") == before
-    code, out, _ = _cli(capsys, *run, "out", "--force")
-    assert code == 0 and "1 chunks computed)" in out, out
+    # The edit changes the spec hash but not the study: --resume recomputes every chunk.
+    code, out, _ = _cli(capsys, *run, "out", "--resume")
+    assert code == 0 and "1 chunks computed" in out and "resumed" not in out, out
     # Twice the inertia: the recomputed row is the edited model's, as the built-in plant with H = 2 gives it.
     assert _peak(tmp_path / "out") == pytest.approx(_builtin_step_peak(2.0), rel=1e-9)
     assert _peak(tmp_path / "out") < 0.9 * before
+    # Unchanged since that run: --resume resumes again.
+    again = _cli(capsys, *run, "out", "--resume")
+    assert again[0] == 0 and "0 chunks computed, 1 chunks resumed" in again[1], again
     import json
 
     files = json.loads((tmp_path / "out" / "manifest.json").read_text())["spec"]["plant"]["files"]
