@@ -1,0 +1,398 @@
+"""Grid models from the power-system simulator ANDES: a linearisation and its nonlinear replay.
+
+ANDES (https://github.com/CURENT/andes, GPL-3.0) is an optional install (``pip install
+'wc-dobc[andes]'``); this module is user-side code loaded as a user model
+(``model = "examples.andes_grid:linearised"``) and is never imported by the MIT packages.
+
+Signals
+-------
+Every signal is a deviation from the power-flow operating point.
+
+* inputs ``dP_<load>`` [p.u. on the system base]: active power of a load (positive = more
+  load); ``dP_<generator>`` [p.u.]: extra active power of a static generator (PV, slack),
+  applied as a negative load at its bus (positive = more generation).
+* outputs ``df_<machine>`` [Hz]: speed deviation of a synchronous machine, (ω − 1)·f_n;
+  ``df_coi`` [Hz]: the centre of inertia, Σ M_i ω_i / Σ M_i (M on the system base);
+  ``dP_<line>`` [p.u.]: active power entering the line at its ``bus1`` end.
+
+Names are ``<model>_<idx>`` (``dP_PQ_0``, ``df_GENROU_1``, ``dP_Line_4``) unless the ANDES idx
+already starts with its model name. :func:`signal_units` gives the unit of any name.
+
+Linearisation (method)
+----------------------
+ANDES writes the grid as T·ẋ = f(x, y, p), 0 = g(x, y, p), with T = diag(``dae.Tf``) and
+some T_i = 0. At the operating point the loads are held at constant power (``PQ`` with
+``p2p = q2q = 1``) and the load powers p enter only the bus active-power balance,
+∂g/∂p = +1 at the load's bus (the ``PQ`` equation ``a = … + p2p·Ppf``). The linear
+descriptor system E·ż = J·z + B·p, y = C·z with z = (x, y), E = diag(T, 0) and
+J = [[fx, fy], [gx, gy]] (ANDES's own Jacobians) is reduced to a state-space model by
+spectral separation of the pencil (J, E): with M = (J − σE)⁻¹E (σ = :data:`PENCIL_SHIFT`),
+the finite eigenvalues λ of the pencil are those of M with μ = 1/(λ − σ) ≠ 0; a sorted real
+Schur form and a Sylvester equation split M into its finite part M₁ and its nilpotent part,
+giving A = σI + M₁⁻¹ exactly on the finite modes, and a feedthrough D from the nilpotent
+part (line flows jump with a load step). This handles the zero time constants and the
+higher-index constraints of the IEEE 39-bus case (IEEEST stabiliser filters with zero time
+constants) that ANDES's own ``EIG`` routine regularises into spurious modes near +1 rad/s.
+
+The zero angle mode (all rotor and bus angles shifted together) is an exact eigenvalue 0 of
+A that no output sees (speeds and line flows depend on angle differences only): it is
+removed exactly by an orthogonal change of coordinates that splits it off (A v₀ = 0 and
+C v₀ = 0 make the remaining states independent of it), not by a tolerance-based
+``control.minreal`` that could also drop weakly coupled modes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["CASES", "PENCIL_SHIFT", "FINITE_RTOL", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
+           "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "OperatingPoint", "operating_point",
+           "linearised", "linearise", "replay", "signal_units"]
+
+CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
+"""Bundled ANDES cases this adapter is tested on (any case ANDES's ``get_case`` finds, or a file, is accepted)."""
+PENCIL_SHIFT = 1.0
+"""Shift σ [1/s] of the pencil inversion (J − σE)⁻¹E: any real number that is not a mode of a stable grid."""
+FINITE_RTOL = 1e-6
+"""|μ| ≤ FINITE_RTOL·max|μ| marks an infinite mode: modes faster than about 1e6 rad/s are treated as algebraic [-]."""
+ZERO_MODE_TOL = 1e-8
+"""|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
+STABILITY_MARGIN = 1e-6
+"""Largest real part [1/s] a linearised mode may have; a case with a mode beyond it is refused."""
+TDS_TOL = 1e-8
+"""Newton tolerance of the replayed TDS [p.u.]: ANDES's default 1e-4 is of the order of a 1 % load step's response."""
+
+_CONSTANT_POWER = {"p2p": 1.0, "p2i": 0.0, "p2z": 0.0, "q2q": 1.0, "q2i": 0.0, "q2z": 0.0, "pq2z": 0}
+_NEGATIVE_LOAD = "neg_"
+
+
+class AndesUnavailableError(ImportError):
+    """ANDES is not installed (it is the optional ``andes`` extra)."""
+
+
+class AndesCaseError(ValueError):
+    """An ANDES case that cannot be used: unknown file, unknown device, power flow that does not solve."""
+
+
+class UnstableCaseError(AndesCaseError):
+    """The linearised grid has a mode in the right half-plane (no finite worst case)."""
+
+
+def _andes():
+    try:
+        import andes
+    except ImportError:
+        raise AndesUnavailableError("ANDES is not installed: pip install 'wc-dobc[andes]' (or pip install andes)") from None
+    andes.config_logger(stream_level=40)
+    return andes
+
+
+def _label(model: str, idx) -> str:
+    s = str(idx)
+    return s if s.startswith(model) else f"{model}_{s}"
+
+
+def signal_units(name: str) -> str:
+    """Unit of an adapter signal: ``"Hz"`` for ``df_*``, ``"p.u."`` for ``dP_*`` (system base)."""
+    if name.startswith("df_"):
+        return "Hz"
+    if name.startswith("dP_"):
+        return "p.u."
+    raise ValueError(f"signal_units: name={name!r} is not an andes_grid signal (df_* or dP_*)")
+
+
+def _case_path(case: str) -> str:
+    if Path(case).is_file():
+        return str(case)
+    andes = _andes()
+    path = andes.get_case(case, check=False) if "check" in andes.get_case.__code__.co_varnames else andes.get_case(case)
+    if path is None or not Path(path).is_file():
+        raise AndesCaseError(f"case={case!r} is neither a file nor a bundled ANDES case (e.g. {CASES[0]!r})")
+    return str(path)
+
+
+def _static_gen_bus(ss, gen):
+    for name in ("PV", "Slack"):
+        mdl = ss.models[name]
+        if gen in mdl.idx.v:
+            return name, mdl.bus.v[mdl.idx.v.index(gen)]
+    raise AndesCaseError(f"generators_as_loads: {gen!r} is not a static generator (PV or Slack) of the case")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class OperatingPoint:
+    """An ANDES system at its power flow, initialised for TDS, with the channels as constant-power loads.
+
+    Attributes
+    ----------
+    system : andes.System
+        The loaded system (mutated by :func:`replay`).
+    channels : tuple of str
+        Input names, in order.
+    loads : tuple
+        The ANDES ``PQ`` idx driven by each channel.
+    signs : numpy.ndarray
+        +1 for a load channel, −1 for a generator channel (a negative load).
+    setup_time, pflow_time : float
+        Wall time of loading and of the power flow + TDS initialisation [s].
+    """
+
+    system: object
+    channels: tuple[str, ...]
+    loads: tuple
+    signs: np.ndarray
+    setup_time: float
+    pflow_time: float
+
+
+def operating_point(case: str, loads="all", generators_as_loads=()) -> OperatingPoint:
+    """Load ``case``, make the loads constant power, solve the power flow and initialise TDS.
+
+    Parameters
+    ----------
+    case : str
+        A bundled case (``"kundur/kundur_full.xlsx"``) or a file ANDES reads.
+    loads : "all" or sequence
+        ``PQ`` idx of the load channels.
+    generators_as_loads : sequence
+        Static generator idx (PV, Slack) whose extra output is a channel, as a negative load.
+
+    Raises
+    ------
+    AndesCaseError
+        Unknown case, load or generator, or a power flow that does not converge.
+    """
+    import time
+
+    andes = _andes()
+    path = _case_path(case)
+    t0 = time.perf_counter()
+    ss = andes.load(path, default_config=True, no_output=True, setup=False)
+    all_loads = list(ss.PQ.idx.v)
+    chosen = all_loads if isinstance(loads, str) and loads == "all" else list(loads)
+    if isinstance(loads, str) and loads != "all":
+        raise AndesCaseError(f"loads={loads!r} must be 'all' or a list of PQ idx")
+    for ld in chosen:
+        if ld not in all_loads:
+            raise AndesCaseError(f"loads: {ld!r} is not a PQ load of {case!r}; the loads are {all_loads}")
+    gens = list(generators_as_loads)
+    for gen in gens:
+        model, bus = _static_gen_bus(ss, gen)
+        ss.add("PQ", {"idx": f"{_NEGATIVE_LOAD}{_label(model, gen)}", "bus": bus, "p0": 0.0, "q0": 0.0,
+                      "Vn": ss.Bus.Vn.v[ss.Bus.idx.v.index(bus)]})
+    for key, value in _CONSTANT_POWER.items():
+        setattr(ss.PQ.config, key, value)
+    ss.setup()
+    for event in ss.groups["TimedEvent"].models.values():  # the case's own disturbances (Kundur trips a line)
+        if event.n:
+            event.u.v[:] = 0.0
+    t1 = time.perf_counter()
+    ss.PFlow.run()
+    if not ss.PFlow.converged:
+        raise AndesCaseError(f"case={case!r}: the power flow does not converge")
+    ss.TDS.config.no_tqdm = 1
+    ss.TDS.init()
+    if not ss.TDS.initialized:
+        raise AndesCaseError(f"case={case!r}: TDS initialisation failed")
+    channels = tuple(f"dP_{_label('PQ', ld)}" for ld in chosen)
+    channels += tuple(f"dP_{_label(_static_gen_bus(ss, g)[0], g)}" for g in gens)
+    driven = tuple(chosen) + tuple(f"{_NEGATIVE_LOAD}{_label(_static_gen_bus(ss, g)[0], g)}" for g in gens)
+    signs = np.r_[np.ones(len(chosen)), -np.ones(len(gens))]
+    return OperatingPoint(ss, channels, driven, signs, t1 - t0, time.perf_counter() - t1)
+
+
+# --- outputs -----------------------------------------------------------------------------------------------
+
+def _machines(ss):
+    return [ss.models[m] for m in ss.groups["SynGen"].models if ss.models[m].n]
+
+
+def _line_flow(line, y, grad: bool = False):
+    """Active power into each line at bus1 [p.u.], ANDES's ``Line.a1`` equation, and its gradient."""
+    v1, a1, v2, a2 = (y[var.a] for var in (line.v1, line.a1, line.v2, line.a2))
+    g, b = line.ghk.v, line.bhk.v
+    ue, it, it2 = line.ue.v, line.itap.v, line.itap2.v
+    d = a1 - a2 - line.phi.v
+    p = ue * (v1 ** 2 * (line.gh.v + g) * it2 - v1 * v2 * (g * np.cos(d) + b * np.sin(d)) * it)
+    if not grad:
+        return p
+    dd = ue * v1 * v2 * (g * np.sin(d) - b * np.cos(d)) * it
+    dv1 = ue * (2 * v1 * (line.gh.v + g) * it2 - v2 * (g * np.cos(d) + b * np.sin(d)) * it)
+    dv2 = -ue * v1 * (g * np.cos(d) + b * np.sin(d)) * it
+    return p, {line.v1: dv1, line.a1: dd, line.v2: dv2, line.a2: -dd}
+
+
+def _output_table(ss, outputs):
+    """Per output: its name and the rows (variable kind 'x'/'y', address, weight) of its linear form."""
+    fn = float(ss.config.freq)
+    machines = {f"df_{_label(m.class_name, i)}": (m, k) for m in _machines(ss) for k, i in enumerate(m.idx.v)}
+    lines = {f"dP_{_label('Line', i)}": k for k, i in enumerate(ss.Line.idx.v)}
+    names = []
+    for token in outputs:
+        if token == "speeds":
+            names += list(machines)
+        elif token == "df_coi" or token in machines or token in lines:
+            names.append(token)
+        else:
+            raise AndesCaseError(f"outputs: {token!r} is not 'speeds', 'df_coi', a machine "
+                                 f"({list(machines)[:3]}...) or a line ({list(lines)[:3]}...)")
+    if len(set(names)) != len(names):
+        raise AndesCaseError(f"outputs={list(outputs)!r} name a signal twice")
+    if not names:
+        raise AndesCaseError("outputs must name at least one signal")
+    return names, machines, lines, fn
+
+
+# --- linearisation -----------------------------------------------------------------------------------------
+
+def _descriptor(op: OperatingPoint, outputs):
+    ss = op.system
+    dae = ss.dae
+    n, m = dae.n, dae.m
+    dense = (lambda mat: np.array(_kvx().matrix(mat)))
+    J = np.block([[dense(dae.fx), dense(dae.fy)], [dense(dae.gx), dense(dae.gy)]])
+    E = np.zeros_like(J)
+    E[:n, :n] = np.diag(dae.Tf)
+    B = np.zeros((n + m, len(op.channels)))
+    for j, ld in enumerate(op.loads):
+        k = ss.PQ.idx.v.index(ld)
+        B[n + ss.PQ.a.a[k], j] = op.signs[j] * ss.PQ.ue.v[k]
+    names, machines, lines, fn = _output_table(ss, outputs)
+    C = np.zeros((len(names), n + m))
+    y0 = np.asarray(dae.y)
+    _, grads = _line_flow(ss.Line, y0, grad=True)
+    total_m = sum(float(np.sum(mm.M.v)) for mm in _machines(ss))
+    for r, name in enumerate(names):
+        if name == "df_coi":
+            for mm in _machines(ss):
+                C[r, mm.omega.a] += fn * mm.M.v / total_m
+        elif name in machines:
+            mm, k = machines[name]
+            C[r, mm.omega.a[k]] = fn
+        else:
+            k = lines[name]
+            for var, g in grads.items():
+                C[r, n + var.a[k]] += g[k]
+    return E, J, B, C, names
+
+
+def _kvx():
+    import kvxopt
+
+    return kvxopt
+
+
+def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, rtol: float = FINITE_RTOL):
+    """Exact state-space form (A, B, C, D) of the finite modes of E ż = J z + B p, y = C z."""
+    shifted = J - sigma * E
+    lu = sla.lu_factor(shifted, check_finite=False)
+    M = sla.lu_solve(lu, E)
+    Bt = sla.lu_solve(lu, B)
+    thr = rtol * max(np.max(np.abs(np.linalg.eigvals(M))), 1e-300)
+    T, Z, k = sla.schur(M, output="real", sort=lambda re, im: math.hypot(re, im) > thr)
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = sla.solve_sylvester(T11, -T22, -T12)
+    V1 = Z[:, :k]
+    W1t = (Z[:, :k].T - X @ Z[:, k:].T)
+    V2 = Z[:, :k] @ X + Z[:, k:]
+    W2t = Z[:, k:].T
+    iT11 = np.linalg.inv(T11)
+    A = sigma * np.eye(k) + iT11
+    Bm = iT11 @ (W1t @ Bt)
+    Cm = C @ V1
+    D = -C @ V2 @ (W2t @ Bt)
+    improper = C @ V2 @ (T22 @ (W2t @ Bt))
+    scale = max(np.max(np.abs(D)), np.max(np.abs(Cm @ Bm)), 1e-300)
+    if np.max(np.abs(improper), initial=0.0) > 1e-6 * scale:
+        raise AndesCaseError(f"the outputs respond to the derivative of the load power (improper part "
+                             f"{np.max(np.abs(improper)):.3g}); choose other outputs")
+    return A, Bm, Cm, D, V1
+
+
+def _remove_zero_mode(A, B, C, names, tol: float = ZERO_MODE_TOL):
+    lam, vecs = np.linalg.eig(A)
+    zero = np.flatnonzero(np.abs(lam) < tol)
+    if zero.size == 0:
+        return A, B, C
+    if zero.size > 1:
+        raise AndesCaseError(f"{zero.size} modes within {tol} rad/s of zero (only the angle reference is expected): "
+                             f"{np.sort_complex(lam[zero])}")
+    v0 = np.real(vecs[:, zero[0]])
+    v0 /= np.linalg.norm(v0)
+    seen = np.abs(C @ v0)
+    if np.max(seen, initial=0.0) > 1e-6 * max(np.max(np.abs(C)), 1e-300):
+        worst = names[int(np.argmax(seen))]
+        raise AndesCaseError(f"output {worst!r} sees the zero angle mode (|C v0|={np.max(seen):.3g}): it "
+                             "depends on an absolute angle")
+    # An orthogonal Q whose first column is ±v0: in ξ = Qᵀx the first state feeds nothing (A v0 = 0, C v0 = 0).
+    Q = np.linalg.svd(v0[:, None], full_matrices=True)[0]
+    At = Q.T @ A @ Q
+    return At[1:, 1:], (Q.T @ B)[1:], (C @ Q)[:, 1:]
+
+
+def _refuse_unstable(op: OperatingPoint, A, V1, case: str, margin: float) -> None:
+    lam, vecs = np.linalg.eig(A)
+    bad = np.flatnonzero(lam.real > margin)
+    if bad.size == 0:
+        return
+    x_names = list(op.system.dae.x_name)
+    n = len(x_names)
+    named = []
+    for i in bad[np.argsort(-lam.real[bad])][:3]:
+        z = np.abs((V1 @ vecs[:, i])[:n])
+        named.append(f"{lam[i]:.4g} ({x_names[int(np.argmax(z))]})")
+    raise UnstableCaseError(f"case={case!r} has {bad.size} mode(s) with real part > {margin}: " + ", ".join(named))
+
+
+def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), outputs=("df_coi", "speeds"),
+               margin: float = STABILITY_MARGIN) -> ct.StateSpace:
+    """Linearised grid around its power flow: load powers [p.u.] → speeds, COI frequency [Hz], line flows [p.u.].
+
+    Parameters
+    ----------
+    case : str
+        Bundled ANDES case (see :data:`CASES`) or a case file.
+    loads : "all" or sequence
+        ``PQ`` idx of the load channels (inputs ``dP_<load>``, positive = more load) [p.u.].
+    generators_as_loads : sequence
+        Static generator idx (PV, Slack) whose extra output is a channel ``dP_<gen>`` [p.u.],
+        positive = more generation (a negative load at the generator's bus).
+    outputs : sequence of str
+        ``"df_coi"``, ``"speeds"`` (every machine), ``"df_<machine>"``, ``"dP_<line>"``.
+    margin : float
+        Largest real part of a mode [1/s] accepted.
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous, with named inputs and outputs (units: :func:`signal_units`); the zero
+        angle mode removed.
+
+    Raises
+    ------
+    AndesUnavailableError
+        ANDES is not installed.
+    AndesCaseError
+        Unknown case, device or output, or a power flow that does not solve.
+    UnstableCaseError
+        A mode with real part above ``margin``, named with the state that dominates it.
+    """
+    op = operating_point(case, loads, generators_as_loads)
+    return linearise(op, outputs, case=case, margin=margin)
+
+
+def linearise(op: OperatingPoint, outputs=("df_coi", "speeds"), *, case: str = "", margin: float = STABILITY_MARGIN,
+              keep_zero_mode: bool = False) -> ct.StateSpace:
+    """:func:`linearised` at an :class:`OperatingPoint` already solved (``keep_zero_mode`` for checks)."""
+    E, J, B, C, names = _descriptor(op, outputs)
+    A, Bm, Cm, D, V1 = _finite_part(E, J, B, C)
+    _refuse_unstable(op, A, V1, case or "case", margin)
+    if not keep_zero_mode:
+        A, Bm, Cm = _remove_zero_mode(A, Bm, Cm, names)
+    return ct.ss(A, Bm, Cm, D, inputs=list(op.channels), outputs=names, name=f"andes_{Path(case).stem or 'case'}")
