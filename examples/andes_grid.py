@@ -53,7 +53,7 @@ import scipy.linalg as sla
 
 __all__ = ["CASES", "PENCIL_SHIFT", "FINITE_RTOL", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
            "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "OperatingPoint", "operating_point",
-           "linearised", "linearise", "replay", "signal_units"]
+           "linearised", "linearise", "replay", "simulate", "signal_units"]
 
 CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
 """Bundled ANDES cases this adapter is tested on (any case ANDES's ``get_case`` finds, or a file, is accepted)."""
@@ -139,6 +139,8 @@ class OperatingPoint:
         The ANDES ``PQ`` idx driven by each channel.
     signs : numpy.ndarray
         +1 for a load channel, −1 for a generator channel (a negative load).
+    base : numpy.ndarray
+        Power-flow active power of each driven load [p.u.] (0 for a generator channel).
     setup_time, pflow_time : float
         Wall time of loading and of the power flow + TDS initialisation [s].
     """
@@ -147,6 +149,7 @@ class OperatingPoint:
     channels: tuple[str, ...]
     loads: tuple
     signs: np.ndarray
+    base: np.ndarray
     setup_time: float
     pflow_time: float
 
@@ -204,7 +207,8 @@ def operating_point(case: str, loads="all", generators_as_loads=()) -> Operating
     channels += tuple(f"dP_{_label(_static_gen_bus(ss, g)[0], g)}" for g in gens)
     driven = tuple(chosen) + tuple(f"{_NEGATIVE_LOAD}{_label(_static_gen_bus(ss, g)[0], g)}" for g in gens)
     signs = np.r_[np.ones(len(chosen)), -np.ones(len(gens))]
-    return OperatingPoint(ss, channels, driven, signs, t1 - t0, time.perf_counter() - t1)
+    base = ss.PQ.Ppf.v[[ss.PQ.idx.v.index(ld) for ld in driven]].copy()
+    return OperatingPoint(ss, channels, driven, signs, base, t1 - t0, time.perf_counter() - t1)
 
 
 # --- outputs -----------------------------------------------------------------------------------------------
@@ -215,7 +219,7 @@ def _machines(ss):
 
 def _line_flow(line, y, grad: bool = False):
     """Active power into each line at bus1 [p.u.], ANDES's ``Line.a1`` equation, and its gradient."""
-    v1, a1, v2, a2 = (y[var.a] for var in (line.v1, line.a1, line.v2, line.a2))
+    v1, a1, v2, a2 = (y[..., var.a] for var in (line.v1, line.a1, line.v2, line.a2))
     g, b = line.ghk.v, line.bhk.v
     ue, it, it2 = line.ue.v, line.itap.v, line.itap2.v
     d = a1 - a2 - line.phi.v
@@ -396,3 +400,110 @@ def linearise(op: OperatingPoint, outputs=("df_coi", "speeds"), *, case: str = "
     if not keep_zero_mode:
         A, Bm, Cm = _remove_zero_mode(A, Bm, Cm, names)
     return ct.ss(A, Bm, Cm, D, inputs=list(op.channels), outputs=names, name=f"andes_{Path(case).stem or 'case'}")
+
+
+# --- replay in ANDES TDS -----------------------------------------------------------------------------------
+
+def _grid(t) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or t[0] < 0:
+        raise ValueError(f"replay: t (shape {t.shape}) must be at least 2 finite sample times >= 0 [s]")
+    dt = np.diff(t)
+    if not (dt[0] > 0 and np.allclose(dt, dt[0], rtol=1e-9, atol=0)):
+        raise ValueError(f"replay: t must be equally spaced and increasing (steps {dt.min():.6g}..{dt.max():.6g} s)")
+    return t
+
+
+def _input_matrix(op: OperatingPoint, t: np.ndarray, trajectories) -> np.ndarray:
+    U = np.zeros((len(op.channels), t.size))
+    for name, values in trajectories.items():
+        if name not in op.channels:
+            raise ValueError(f"replay: trajectory {name!r} is not a channel; the channels are {list(op.channels)}")
+        v = np.asarray(values, dtype=float)
+        if v.shape != t.shape or not np.all(np.isfinite(v)):
+            raise ValueError(f"replay: trajectories[{name!r}] shape {v.shape} must be finite and match t {t.shape}")
+        U[op.channels.index(name)] = v
+    return U
+
+
+def _outputs_of(op: OperatingPoint, names, X: np.ndarray, Y: np.ndarray) -> dict[str, np.ndarray]:
+    ss = op.system
+    _, machines, lines, fn = _output_table(ss, names)
+    total_m = sum(float(np.sum(m.M.v)) for m in _machines(ss))
+    flows = _line_flow(ss.Line, Y) if any(n in lines for n in names) else None
+    out = {}
+    for name in names:
+        if name == "df_coi":
+            y = sum(X[:, m.omega.a] @ m.M.v for m in _machines(ss)) / total_m * fn
+        elif name in machines:
+            m, k = machines[name]
+            y = X[:, m.omega.a[k]] * fn
+        else:
+            y = flows[:, lines[name]]
+        out[name] = y - y[0]
+    return out
+
+
+def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), tol: float = TDS_TOL
+             ) -> dict[str, np.ndarray]:
+    """Replay load trajectories in ANDES TDS at an :class:`OperatingPoint` (see :func:`replay`)."""
+    t = _grid(t)
+    U = _input_matrix(op, t, trajectories)
+    names = _output_table(op.system, outputs)[0]
+    ss = op.system
+    if ss.dae.t > 0:
+        ss.TDS.reinit()
+    rows = [ss.PQ.idx.v.index(ld) for ld in op.loads]
+    dt = float(t[1] - t[0])
+
+    def hold(now, system):
+        # ANDES calls this with the end time of the step about to be taken, (now - dt, now]: hold the
+        # input of the sample interval that step lies in (zero-order hold, as the linear loop).
+        k = int(np.searchsorted(t, now - 0.5 * dt, side="right")) - 1
+        system.PQ.Ppf.v[rows] = op.base + op.signs * (U[:, k] if k >= 0 else 0.0)
+
+    ss.TDS.config.tstep = dt
+    ss.TDS.config.tf = float(t[-1])
+    ss.TDS.config.tol = tol
+    ss.TDS.config.limit_store = 0  # keep the whole history in memory: it is read back below
+    ss.TDS.callpert = hold
+    ss.TDS.run(no_summary=True)
+    ss.TDS.callpert = None
+    if ss.TDS.busted or abs(ss.dae.t - t[-1]) > 0.5 * dt:
+        raise AndesCaseError(f"replay: ANDES TDS stopped at t={float(ss.dae.t):.4g} s before t={t[-1]:.4g} s")
+    ts = ss.dae.ts
+    tt = np.asarray(ts.t)
+    keep = np.r_[True, np.diff(tt) > 0]
+    idx = np.clip(np.searchsorted(tt[keep], t - 1e-9 * dt), 0, np.count_nonzero(keep) - 1)
+    X, Y = np.asarray(ts.x)[keep], np.asarray(ts.y)[keep]
+    # Row 0 of the history is the operating point at t = 0: the reference the deviations are taken from.
+    out = _outputs_of(op, names, np.vstack([X[:1], X[idx]]), np.vstack([Y[:1], Y[idx]]))
+    return {name: y[1:] for name, y in out.items()}
+
+
+def replay(case: str, loads, t, trajectories, outputs=("df_coi", "speeds"), generators_as_loads=(),
+           tol: float = TDS_TOL) -> dict[str, np.ndarray]:
+    """Worst-case load trajectories replayed in ANDES's nonlinear time-domain simulation (TDS).
+
+    Parameters
+    ----------
+    case, loads, generators_as_loads :
+        As :func:`linearised` (the same channels, in the same order).
+    t : array_like
+        Equally spaced sample times [s], t[0] >= 0; also the TDS step (fixed step, implicit trapezoid).
+    trajectories : mapping of str to array_like
+        Channel name (``dP_<load>``) → deviation [p.u.] at each t, held until the next sample
+        (zero-order hold, as the linear loop sees it); 0 before t[0]; a channel left out is 0.
+    outputs : sequence of str
+        As :func:`linearised`.
+    tol : float
+        Newton tolerance of TDS [p.u.].
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Output name → deviation from the operating point at each t [Hz or p.u.], the same
+        names as :func:`linearised`. The loads stay constant power throughout.
+    """
+    op = operating_point(case, loads, generators_as_loads)
+    return simulate(op, t, trajectories, outputs, tol)
