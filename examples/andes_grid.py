@@ -44,6 +44,7 @@ C v₀ = 0 make the remaining states independent of it), not by a tolerance-base
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,9 +111,8 @@ def signal_units(name: str) -> str:
 def _case_path(case: str) -> str:
     if Path(case).is_file():
         return str(case)
-    andes = _andes()
-    path = andes.get_case(case, check=False) if "check" in andes.get_case.__code__.co_varnames else andes.get_case(case)
-    if path is None or not Path(path).is_file():
+    path = _andes().get_case(case, check=False)
+    if not Path(path).is_file():
         raise AndesCaseError(f"case={case!r} is neither a file nor a bundled ANDES case (e.g. {CASES[0]!r})")
     return str(path)
 
@@ -171,16 +171,18 @@ def operating_point(case: str, loads="all", generators_as_loads=()) -> Operating
     AndesCaseError
         Unknown case, load or generator, or a power flow that does not converge.
     """
-    import time
-
+    if isinstance(loads, str) and loads != "all":
+        raise AndesCaseError(f"loads={loads!r} must be 'all' or a list of PQ idx")
     andes = _andes()
     path = _case_path(case)
     t0 = time.perf_counter()
     ss = andes.load(path, default_config=True, no_output=True, setup=False)
     all_loads = list(ss.PQ.idx.v)
-    chosen = all_loads if isinstance(loads, str) and loads == "all" else list(loads)
-    if isinstance(loads, str) and loads != "all":
-        raise AndesCaseError(f"loads={loads!r} must be 'all' or a list of PQ idx")
+    chosen = all_loads if isinstance(loads, str) else list(loads)
+    if not chosen and not generators_as_loads:
+        raise AndesCaseError("loads and generators_as_loads are both empty: the model would have no input")
+    if len(set(map(str, chosen))) != len(chosen):
+        raise AndesCaseError(f"loads={list(chosen)!r} name a load twice")
     for ld in chosen:
         if ld not in all_loads:
             raise AndesCaseError(f"loads: {ld!r} is not a PQ load of {case!r}; the loads are {all_loads}")
@@ -342,7 +344,8 @@ def _remove_zero_mode(A, B, C, names, tol: float = ZERO_MODE_TOL):
 
 def _refuse_unstable(op: OperatingPoint, A, V1, case: str, margin: float) -> None:
     lam, vecs = np.linalg.eig(A)
-    bad = np.flatnonzero(lam.real > margin)
+    # The angle reference's zero is judged on its own: split off exactly, or refused if an output sees it.
+    bad = np.flatnonzero((lam.real > margin) & (np.abs(lam) >= ZERO_MODE_TOL))
     if bad.size == 0:
         return
     x_names = list(op.system.dae.x_name)
@@ -463,13 +466,15 @@ def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), 
         system.PQ.Ppf.v[rows] = op.base + op.signs * (U[:, k] if k >= 0 else 0.0)
 
     ss.TDS.config.tstep = dt
-    ss.TDS.config.tf = float(t[-1])
+    # Half a step past the last sample: with tf on it, rounding can leave a last step of ~1e-15 s that ANDES
+    # rejects ("time step reduced to zero").
+    ss.TDS.config.tf = float(t[-1]) + 0.5 * dt
     ss.TDS.config.tol = tol
     ss.TDS.config.limit_store = 0  # keep the whole history in memory: it is read back below
     ss.TDS.callpert = hold
     ss.TDS.run(no_summary=True)
     ss.TDS.callpert = None
-    if ss.TDS.busted or abs(ss.dae.t - t[-1]) > 0.5 * dt:
+    if ss.TDS.busted or ss.dae.t < t[-1]:
         raise AndesCaseError(f"replay: ANDES TDS stopped at t={float(ss.dae.t):.4g} s before t={t[-1]:.4g} s")
     ts = ss.dae.ts
     tt = np.asarray(ts.t)
