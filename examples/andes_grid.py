@@ -53,15 +53,15 @@ import numpy as np
 import scipy.linalg as sla
 
 __all__ = ["CASES", "PENCIL_SHIFT", "FINITE_RTOL", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
-           "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "OperatingPoint", "operating_point",
-           "linearised", "linearise", "replay", "simulate", "signal_units"]
+           "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
+           "OperatingPoint", "operating_point", "linearised", "linearise", "replay", "simulate", "held", "signal_units"]
 
 CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
 """Bundled ANDES cases this adapter is tested on (any case ANDES's ``get_case`` finds, or a file, is accepted)."""
 PENCIL_SHIFT = 1.0
 """Shift σ [1/s] of the pencil inversion (J − σE)⁻¹E: any real number that is not a mode of a stable grid."""
 FINITE_RTOL = 1e-6
-"""|μ| ≤ FINITE_RTOL·max|μ| marks an infinite mode: modes faster than about 1e6 rad/s are treated as algebraic [-]."""
+"""|μ| ≤ FINITE_RTOL·‖M‖₁ marks an infinite mode [-]: with ‖M‖₁ ~ 1, modes beyond ~1e6 rad/s are algebraic."""
 ZERO_MODE_TOL = 1e-8
 """|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
 STABILITY_MARGIN = 1e-6
@@ -81,6 +81,10 @@ class AndesCaseError(ValueError):
     """An ANDES case that cannot be used: unknown file, unknown device, power flow that does not solve."""
 
 
+class ReplayError(RuntimeError):
+    """ANDES TDS did not reach the end of the replayed trajectory (the nonlinear grid did not survive it)."""
+
+
 class UnstableCaseError(AndesCaseError):
     """The linearised grid has a mode in the right half-plane (no finite worst case)."""
 
@@ -89,7 +93,8 @@ def _andes():
     try:
         import andes
     except ImportError:
-        raise AndesUnavailableError("ANDES is not installed: pip install 'wc-dobc[andes]' (or pip install andes)") from None
+        raise AndesUnavailableError("ANDES is not installed: pip install 'wc-dobc[andes]' (or: pip install andes)"
+                                    ) from None
     andes.config_logger(stream_level=40)
     return andes
 
@@ -235,7 +240,7 @@ def _line_flow(line, y, grad: bool = False):
 
 
 def _output_table(ss, outputs):
-    """Per output: its name and the rows (variable kind 'x'/'y', address, weight) of its linear form."""
+    """The output names asked for ("speeds" expanded), the machine and line tables, and f_n [Hz]."""
     fn = float(ss.config.freq)
     machines = {f"df_{_label(m.class_name, i)}": (m, k) for m in _machines(ss) for k, i in enumerate(m.idx.v)}
     lines = {f"dP_{_label('Line', i)}": k for k, i in enumerate(ss.Line.idx.v)}
@@ -257,22 +262,33 @@ def _output_table(ss, outputs):
 
 # --- linearisation -----------------------------------------------------------------------------------------
 
+def _dense(mat) -> np.ndarray:
+    import kvxopt  # ANDES's sparse matrices (installed with ANDES)
+
+    return np.array(kvxopt.matrix(mat))
+
+
 def _descriptor(op: OperatingPoint, outputs):
+    """E, J, B, C of the linear DAE E ż = J z + B p, y = C z at the operating point (z = (x, y)); output names."""
     ss = op.system
     dae = ss.dae
-    n, m = dae.n, dae.m
-    dense = (lambda mat: np.array(_kvx().matrix(mat)))
-    J = np.block([[dense(dae.fx), dense(dae.fy)], [dense(dae.gx), dense(dae.gy)]])
+    n = dae.n
+    J = np.block([[_dense(dae.fx), _dense(dae.fy)], [_dense(dae.gx), _dense(dae.gy)]])
     E = np.zeros_like(J)
     E[:n, :n] = np.diag(dae.Tf)
-    B = np.zeros((n + m, len(op.channels)))
+    B = np.zeros((J.shape[0], len(op.channels)))
     for j, ld in enumerate(op.loads):
         k = ss.PQ.idx.v.index(ld)
         B[n + ss.PQ.a.a[k], j] = op.signs[j] * ss.PQ.ue.v[k]
+    names, C = _output_matrix(ss, outputs, J.shape[0])
+    return E, J, B, C, names
+
+
+def _output_matrix(ss, outputs, size: int):
     names, machines, lines, fn = _output_table(ss, outputs)
-    C = np.zeros((len(names), n + m))
-    y0 = np.asarray(dae.y)
-    _, grads = _line_flow(ss.Line, y0, grad=True)
+    n = ss.dae.n
+    C = np.zeros((len(names), size))
+    _, grads = _line_flow(ss.Line, np.asarray(ss.dae.y), grad=True)
     total_m = sum(float(np.sum(mm.M.v)) for mm in _machines(ss))
     for r, name in enumerate(names):
         if name == "df_coi":
@@ -285,13 +301,7 @@ def _descriptor(op: OperatingPoint, outputs):
             k = lines[name]
             for var, g in grads.items():
                 C[r, n + var.a[k]] += g[k]
-    return E, J, B, C, names
-
-
-def _kvx():
-    import kvxopt
-
-    return kvxopt
+    return names, C
 
 
 def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, rtol: float = FINITE_RTOL):
@@ -300,7 +310,7 @@ def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, rtol: float = FINITE_R
     lu = sla.lu_factor(shifted, check_finite=False)
     M = sla.lu_solve(lu, E)
     Bt = sla.lu_solve(lu, B)
-    thr = rtol * max(np.max(np.abs(np.linalg.eigvals(M))), 1e-300)
+    thr = rtol * max(np.linalg.norm(M, 1), 1e-300)  # ‖M‖₁ ≥ max|μ|, and costs no eigen-decomposition
     T, Z, k = sla.schur(M, output="real", sort=lambda re, im: math.hypot(re, im) > thr)
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
     X = sla.solve_sylvester(T11, -T22, -T12)
@@ -475,7 +485,10 @@ def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), 
     ss.TDS.run(no_summary=True)
     ss.TDS.callpert = None
     if ss.TDS.busted or ss.dae.t < t[-1]:
-        raise AndesCaseError(f"replay: ANDES TDS stopped at t={float(ss.dae.t):.4g} s before t={t[-1]:.4g} s")
+        v_min = float(np.min(np.asarray(ss.dae.y)[ss.Bus.v.a]))
+        raise ReplayError(f"replay: ANDES TDS stopped at t={float(ss.dae.t):.4g} s before t={t[-1]:.4g} s "
+                          f"(Newton diverged; lowest bus voltage v_min={v_min:.3f} p.u.: a voltage collapse "
+                          "of the constant-power loads if well below 1)")
     ts = ss.dae.ts
     tt = np.asarray(ts.t)
     keep = np.r_[True, np.diff(tt) > 0]
@@ -512,3 +525,19 @@ def replay(case: str, loads, t, trajectories, outputs=("df_coi", "speeds"), gene
     """
     op = operating_point(case, loads, generators_as_loads)
     return simulate(op, t, trajectories, outputs, tol)
+
+
+def held(inputs, t) -> dict[str, np.ndarray]:
+    """Piecewise-constant inputs (``WorstCase.inputs``: name → ``PiecewiseConstant``) sampled at t [s].
+
+    Value k of a ``PiecewiseConstant`` holds on [k·period, (k+1)·period) and the last one to
+    the end; the samples are ready for :func:`replay` (and equal the ZOH input of the linear loop).
+    """
+    t = _grid(t)
+    out = {}
+    for name, pc in inputs.items():
+        values = np.asarray(pc.values, dtype=float)
+        values = values[0] if values.ndim == 2 else values
+        k = np.minimum(np.floor(t / pc.period + 1e-9).astype(int), values.size - 1)
+        out[name] = values[k]
+    return out

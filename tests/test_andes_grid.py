@@ -182,9 +182,7 @@ def test_replay_of_a_small_worst_case_agrees_with_the_linear_peak(kundur):
     joint = JointSet(tuple(BudgetSet(c, grid, 0.0, -0.001 * b, 0.001 * b) for c, b in zip(op.channels, op.base)))
     wc = worst_case(ClosedLoop.from_system(sys_, DT), joint, "peak", "df_coi")
     t = np.arange(0.0, grid.horizon + DT / 2, DT)
-    traj = {n: pc.values[0][np.minimum((t / pc.period + 1e-9).astype(int), pc.values.shape[1] - 1)]
-            for n, pc in wc.inputs.items()}
-    rep = ag.simulate(op, t, traj, ("df_coi",))["df_coi"]
+    rep = ag.simulate(op, t, ag.held(wc.inputs, t), ("df_coi",))["df_coi"]
     # The target: 2 % at 1 % of the set's amplitude (measured 0.01 %).
     assert np.max(np.abs(rep)) == pytest.approx(wc.value, rel=0.02)
 
