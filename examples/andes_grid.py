@@ -61,7 +61,7 @@ CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
 PENCIL_SHIFT = 1.0
 """Shift σ [1/s] of the pencil inversion (J − σE)⁻¹E: any real number that is not a mode of a stable grid."""
 FINITE_RTOL = 1e-6
-"""|μ| ≤ FINITE_RTOL·‖M‖₁ marks an infinite mode [-]: with ‖M‖₁ ~ 1, modes beyond ~1e6 rad/s are algebraic."""
+"""|μ| ≤ FINITE_RTOL·max|μ| marks an infinite mode [-]: with max|μ| ~ 1, modes beyond ~1e6 rad/s are algebraic."""
 ZERO_MODE_TOL = 1e-8
 """|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
 STABILITY_MARGIN = 1e-6
@@ -310,7 +310,8 @@ def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, rtol: float = FINITE_R
     lu = sla.lu_factor(shifted, check_finite=False)
     M = sla.lu_solve(lu, E)
     Bt = sla.lu_solve(lu, B)
-    thr = rtol * max(np.linalg.norm(M, 1), 1e-300)  # ‖M‖₁ ≥ max|μ|, and costs no eigen-decomposition
+    # Relative to the largest |μ|, not a norm of M: ‖M‖ can exceed it by orders of magnitude (non-normal M).
+    thr = rtol * max(np.max(np.abs(np.linalg.eigvals(M))), 1e-300)
     T, Z, k = sla.schur(M, output="real", sort=lambda re, im: math.hypot(re, im) > thr)
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
     X = sla.solve_sylvester(T11, -T22, -T12)
