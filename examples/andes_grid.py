@@ -27,12 +27,13 @@ some T_i = 0. At the operating point the loads are held at constant power (``PQ`
 descriptor system E·ż = J·z + B·p, y = C·z with z = (x, y), E = diag(T, 0) and
 J = [[fx, fy], [gx, gy]] (ANDES's own Jacobians) is reduced to a state-space model by
 spectral separation of the pencil (J, E): with M = (J − σE)⁻¹E (σ = :data:`PENCIL_SHIFT`),
-the finite eigenvalues λ of the pencil are those of M with μ = 1/(λ − σ) ≠ 0; a sorted real
-Schur form and a Sylvester equation split M into its finite part M₁ and its nilpotent part,
-giving A = σI + M₁⁻¹ exactly on the finite modes, and a feedthrough D from the nilpotent
-part (line flows jump with a load step). This handles the zero time constants and the
-higher-index constraints of the IEEE 39-bus case (IEEEST stabiliser filters with zero time
-constants) that ANDES's own ``EIG`` routine regularises into spurious modes near +1 rad/s.
+the finite eigenvalues λ of the pencil are those of M with μ = 1/(λ − σ) ≠ 0 (|λ − σ| below
+:data:`FASTEST_MODE`). A sorted real Schur form and a Sylvester equation split M into its
+finite part M₁ and its nilpotent part, giving A = σI + M₁⁻¹ exactly on the finite modes and
+a feedthrough D from the nilpotent part (line flows jump with a load step). This handles the
+zero time constants and the higher-index constraints of the IEEE 39-bus case (IEEEST
+stabiliser filters with zero time constants), which ANDES 2.0's own ``EIG`` routine turns
+into spurious modes near +1 1/s (docs/andes.md has the numbers and the TDS check).
 
 The zero angle mode (all rotor and bus angles shifted together) is an exact eigenvalue 0 of
 A that no output sees (speeds and line flows depend on angle differences only): it is
@@ -52,7 +53,7 @@ import control as ct
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["CASES", "PENCIL_SHIFT", "FINITE_RTOL", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
+__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
            "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
            "OperatingPoint", "operating_point", "linearised", "linearise", "replay", "simulate", "held", "signal_units"]
 
@@ -60,8 +61,9 @@ CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
 """Bundled ANDES cases this adapter is tested on (any case ANDES's ``get_case`` finds, or a file, is accepted)."""
 PENCIL_SHIFT = 1.0
 """Shift σ [1/s] of the pencil inversion (J − σE)⁻¹E: any real number that is not a mode of a stable grid."""
-FINITE_RTOL = 1e-6
-"""|μ| ≤ FINITE_RTOL·max|μ| marks an infinite mode [-]: with max|μ| ~ 1, modes beyond ~1e6 rad/s are algebraic."""
+FASTEST_MODE = 1e6
+"""|λ − σ| [rad/s] beyond which a mode of the pencil counts as infinite (algebraic); measured: the fastest finite
+mode of Kundur and IEEE 39 is ~150 rad/s and the infinite ones are exact zeros of M, a gap of > 1e15."""
 ZERO_MODE_TOL = 1e-8
 """|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
 STABILITY_MARGIN = 1e-6
@@ -304,14 +306,15 @@ def _output_matrix(ss, outputs, size: int):
     return names, C
 
 
-def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, rtol: float = FINITE_RTOL):
-    """Exact state-space form (A, B, C, D) of the finite modes of E ż = J z + B p, y = C z."""
+def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, fastest: float = FASTEST_MODE):
+    """Exact state-space form (A, B, C, D) of the finite modes of E ż = J z + B p, y = C z, and their basis."""
     shifted = J - sigma * E
     lu = sla.lu_factor(shifted, check_finite=False)
+    if not np.all(np.isfinite(lu[0])) or np.min(np.abs(np.diag(lu[0]))) == 0.0:
+        raise AndesCaseError(f"J - sigma*E is singular at sigma={sigma!r}: the pencil has a mode there")
     M = sla.lu_solve(lu, E)
     Bt = sla.lu_solve(lu, B)
-    # Relative to the largest |μ|, not a norm of M: ‖M‖ can exceed it by orders of magnitude (non-normal M).
-    thr = rtol * max(np.max(np.abs(np.linalg.eigvals(M))), 1e-300)
+    thr = 1.0 / fastest  # μ = 1/(λ − σ) [s]
     T, Z, k = sla.schur(M, output="real", sort=lambda re, im: math.hypot(re, im) > thr)
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
     X = sla.solve_sylvester(T11, -T22, -T12)

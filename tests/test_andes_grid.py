@@ -187,6 +187,16 @@ def test_replay_of_a_small_worst_case_agrees_with_the_linear_peak(kundur):
     assert np.max(np.abs(rep)) == pytest.approx(wc.value, rel=0.02)
 
 
+def test_replay_reports_a_voltage_collapse(kundur):
+    # Both Kundur loads +10 % at constant power: bus voltages fall from ~0.97 to ~0.73 p.u. within
+    # 0.22 s and ANDES's Newton diverges (measured: stops at t = 1.22 s). The linear model cannot show it.
+    op, _, _ = kundur
+    t = np.arange(0.0, 2.0 + DT / 2, DT)
+    traj = {c: np.where(t >= 1.0, 0.1 * b, 0.0) for c, b in zip(op.channels, op.base)}
+    with pytest.raises(ag.ReplayError, match=r"stopped at t=1\.\d+ s before t=2 s .*v_min=0\.[5-8]\d+ p\.u\."):
+        ag.simulate(op, t, traj, ("df_coi",))
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"case": "nosuch/case.xlsx"}, r"case='nosuch/case.xlsx' is neither a file nor a bundled"),
     ({"loads": "some"}, r"loads='some' must be 'all'"),
