@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import control as ct
@@ -371,8 +372,8 @@ def _refuse_unstable(op: OperatingPoint, A, V1, case: str, margin: float) -> Non
     raise UnstableCaseError(f"case={case!r} has {bad.size} mode(s) with real part > {margin}: " + ", ".join(named))
 
 
-def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), outputs=("df_coi", "speeds"),
-               margin: float = STABILITY_MARGIN) -> ct.StateSpace:
+def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), outputs=("df_coi", "speeds")
+               ) -> ct.StateSpace:
     """Linearised grid around its power flow: load powers [p.u.] → speeds, COI frequency [Hz], line flows [p.u.].
 
     Parameters
@@ -386,8 +387,6 @@ def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), output
         positive = more generation (a negative load at the generator's bus).
     outputs : sequence of str
         ``"df_coi"``, ``"speeds"`` (every machine), ``"df_<machine>"``, ``"dP_<line>"``.
-    margin : float
-        Largest real part of a mode [1/s] accepted.
 
     Returns
     -------
@@ -402,10 +401,11 @@ def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), output
     AndesCaseError
         Unknown case, device or output, or a power flow that does not solve.
     UnstableCaseError
-        A mode with real part above ``margin``, named with the state that dominates it.
+        A mode with real part above :data:`STABILITY_MARGIN` (:func:`linearise` takes another),
+        named with the state that dominates it.
     """
     op = operating_point(case, loads, generators_as_loads)
-    return linearise(op, outputs, case=case, margin=margin)
+    return linearise(op, outputs, case=case)
 
 
 def linearise(op: OperatingPoint, outputs=("df_coi", "speeds"), *, case: str = "", margin: float = STABILITY_MARGIN,
@@ -503,20 +503,22 @@ def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), 
     return {name: y[1:] for name, y in out.items()}
 
 
-def replay(case: str, loads, t, trajectories, outputs=("df_coi", "speeds"), generators_as_loads=(),
-           tol: float = TDS_TOL) -> dict[str, np.ndarray]:
+def replay(t, trajectories, *, case: str = CASES[0], loads="all", generators_as_loads=(),
+           outputs=("df_coi", "speeds"), tol: float = TDS_TOL) -> dict[str, np.ndarray]:
     """Worst-case load trajectories replayed in ANDES's nonlinear time-domain simulation (TDS).
+
+    The keyword arguments other than ``tol`` are exactly those of :func:`linearised`, so the
+    same ``[plant.parameters]`` serve both: ``replay(t=t, trajectories=x, **parameters)``.
+    The operating point is cached per (case, loads, generators); a replay resets it first.
 
     Parameters
     ----------
-    case, loads, generators_as_loads :
-        As :func:`linearised` (the same channels, in the same order).
     t : array_like
         Equally spaced sample times [s], t[0] >= 0; also the TDS step (fixed step, implicit trapezoid).
     trajectories : mapping of str to array_like
         Channel name (``dP_<load>``) → deviation [p.u.] at each t, held until the next sample
         (zero-order hold, as the linear loop sees it); 0 before t[0]; a channel left out is 0.
-    outputs : sequence of str
+    case, loads, generators_as_loads, outputs :
         As :func:`linearised`.
     tol : float
         Newton tolerance of TDS [p.u.].
@@ -526,9 +528,23 @@ def replay(case: str, loads, t, trajectories, outputs=("df_coi", "speeds"), gene
     dict of str to numpy.ndarray
         Output name → deviation from the operating point at each t [Hz or p.u.], the same
         names as :func:`linearised`. The loads stay constant power throughout.
+
+    Raises
+    ------
+    ValueError
+        A bad t, an unknown channel, a trajectory of the wrong shape.
+    AndesCaseError
+        As :func:`linearised`.
+    ReplayError
+        TDS stopped before the end (e.g. a voltage collapse).
     """
-    op = operating_point(case, loads, generators_as_loads)
-    return simulate(op, t, trajectories, outputs, tol)
+    key = loads if isinstance(loads, str) else tuple(loads)
+    return simulate(_cached_point(case, key, tuple(generators_as_loads)), t, trajectories, outputs, tol)
+
+
+@lru_cache(maxsize=4)
+def _cached_point(case: str, loads, generators_as_loads: tuple) -> OperatingPoint:
+    return operating_point(case, loads, generators_as_loads)
 
 
 def held(inputs, t) -> dict[str, np.ndarray]:

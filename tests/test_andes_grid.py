@@ -194,7 +194,7 @@ def test_replay_reports_a_voltage_collapse(kundur):
     t = np.arange(0.0, 2.0 + DT / 2, DT)
     traj = {c: np.where(t >= 1.0, 0.1 * b, 0.0) for c, b in zip(op.channels, op.base)}
     with pytest.raises(ag.ReplayError, match=r"stopped at t=1\.\d+ s before t=2 s .*v_min=0\.[5-8]\d+ p\.u\."):
-        ag.simulate(op, t, traj, ("df_coi",))
+        ag.replay(t=t, trajectories=traj, case=KUNDUR, outputs=["df_coi"])  # the campaigns' call
 
 
 @pytest.mark.parametrize("kwargs, match", [
