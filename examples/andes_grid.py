@@ -76,8 +76,12 @@ _CONSTANT_POWER = {"p2p": 1.0, "p2i": 0.0, "p2z": 0.0, "q2q": 1.0, "q2i": 0.0, "
 _NEGATIVE_LOAD = "neg_"
 
 
-class AndesUnavailableError(ImportError):
-    """ANDES is not installed (it is the optional ``andes`` extra)."""
+class AndesUnavailableError(ImportError, ValueError):
+    """ANDES is not installed (it is the optional ``andes`` extra).
+
+    Also a ``ValueError``: the campaigns' model loader turns a model function's ``ValueError``
+    into a one-line spec error (exit 2), which is what a user without ANDES should see.
+    """
 
 
 class AndesCaseError(ValueError):

@@ -4,6 +4,8 @@ Reference values come from ANDES itself: its ``EIG`` eigenvalues, its residual e
 ``Line`` flow equation and its nonlinear time-domain simulation (TDS).
 """
 
+import sys
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -218,3 +220,10 @@ def test_linearised_bad_input(kwargs, match):
 def test_replay_bad_input(kundur, t, traj, match):
     with pytest.raises(ValueError, match=match):
         ag.simulate(kundur[0], t, traj, KUNDUR_OUT)
+
+
+def test_without_andes_the_error_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "andes", None)  # import andes now raises ImportError
+    with pytest.raises(ag.AndesUnavailableError, match=r"pip install 'wc-dobc\[andes\]'") as err:
+        ag.linearised()
+    assert isinstance(err.value, ValueError)  # one line and exit 2 through the campaigns' model loader
