@@ -54,7 +54,7 @@ import control as ct
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "TDS_TOL",
+__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "ROUNDOFF_RTOL", "TDS_TOL",
            "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
            "OperatingPoint", "operating_point", "linearised", "linearise", "replay", "simulate", "held", "signal_units"]
 
@@ -69,6 +69,8 @@ ZERO_MODE_TOL = 1e-8
 """|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
 STABILITY_MARGIN = 1e-6
 """Largest real part [1/s] a linearised mode may have; a case with a mode beyond it is refused."""
+ROUNDOFF_RTOL = 1e-6
+"""Relative size [-] below which a coupling counts as round-off: an output's view of the zero mode, an improper term."""
 TDS_TOL = 1e-8
 """Newton tolerance of the replayed TDS [p.u.]: ANDES's default 1e-4 is of the order of a 1 % load step's response."""
 
@@ -331,13 +333,22 @@ def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, fastest: float = FASTE
     A = sigma * np.eye(k) + iT11
     Bm = iT11 @ (W1t @ Bt)
     Cm = C @ V1
-    D = -C @ V2 @ (W2t @ Bt)
-    improper = C @ V2 @ (T22 @ (W2t @ Bt))
-    scale = max(np.max(np.abs(D)), np.max(np.abs(Cm @ Bm)), 1e-300)
-    if np.max(np.abs(improper), initial=0.0) > 1e-6 * scale:
-        raise AndesCaseError(f"the outputs respond to the derivative of the load power (improper part "
-                             f"{np.max(np.abs(improper)):.3g}); choose other outputs")
+    P = W2t @ Bt
+    D = -C @ V2 @ P
+    _check_proper(C @ V2, T22, P, max(np.max(np.abs(D)), np.max(np.abs(Cm @ Bm)), 1e-300))
     return A, Bm, Cm, D, V1
+
+
+def _check_proper(CV2, T22, P, scale: float) -> None:
+    """The nilpotent part adds −Σ_j CV2·T22ʲ·P·(s − σ)ʲ: only j = 0 (the feedthrough) may be non-zero."""
+    for j in range(1, T22.shape[0] + 1):
+        P = T22 @ P
+        if not np.any(P):
+            return
+        term = float(np.max(np.abs(CV2 @ P), initial=0.0))
+        if term > ROUNDOFF_RTOL * scale:
+            raise AndesCaseError(f"the outputs respond to derivative {j} of the load power (term {term:.3g}): "
+                                 "choose other outputs")
 
 
 def _remove_zero_mode(A, B, C, names, tol: float = ZERO_MODE_TOL):
@@ -351,7 +362,7 @@ def _remove_zero_mode(A, B, C, names, tol: float = ZERO_MODE_TOL):
     v0 = np.real(vecs[:, zero[0]])
     v0 /= np.linalg.norm(v0)
     seen = np.abs(C @ v0)
-    if np.max(seen, initial=0.0) > 1e-6 * max(np.max(np.abs(C)), 1e-300):
+    if np.max(seen, initial=0.0) > ROUNDOFF_RTOL * max(np.max(np.abs(C)), 1e-300):
         worst = names[int(np.argmax(seen))]
         raise AndesCaseError(f"output {worst!r} sees the zero angle mode (|C v0|={np.max(seen):.3g}): it "
                              "depends on an absolute angle")
