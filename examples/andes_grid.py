@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -54,7 +55,7 @@ import control as ct
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "ROUNDOFF_RTOL", "TDS_TOL",
+__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "GY_PIVOT_RTOL", "ROUNDOFF_RTOL", "TDS_TOL",
            "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
            "OperatingPoint", "operating_point", "linearised", "linearise", "replay", "simulate", "held", "signal_units"]
 
@@ -69,6 +70,9 @@ ZERO_MODE_TOL = 1e-8
 """|λ| [rad/s] below which a mode is the angle reference's exact zero (measured: 1e-13 on Kundur and IEEE 39)."""
 STABILITY_MARGIN = 1e-6
 """Largest real part [1/s] a linearised mode may have; a case with a mode beyond it is refused."""
+GY_PIVOT_RTOL = 1e-12
+"""Smallest LU pivot of gy, relative to the largest, for which the algebraic variables are eliminated directly
+(exact and ~(1 + m/n)³ times cheaper); below it the whole descriptor goes to the pencil separation."""
 ROUNDOFF_RTOL = 1e-6
 """Relative size [-] below which a coupling counts as round-off: an output's view of the zero mode, an improper term."""
 TDS_TOL = 1e-8
@@ -313,6 +317,25 @@ def _output_matrix(ss, outputs, size: int):
     return names, C
 
 
+def _eliminate_algebraic(E, J, B, C, n: int):
+    """Exact Schur complement on the algebraic variables y when gy is non-singular (size n + m → n).
+
+    Returns E, J, B, C on the states alone and the feedthrough D₀ = −C_y gy⁻¹ g_p; a singular
+    gy leaves the descriptor as it is (D₀ = 0) for the pencil separation to handle.
+    """
+    gy = J[n:, n:]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sla.LinAlgWarning)  # judged below, on the pivots
+        lu = sla.lu_factor(gy, check_finite=False)
+    pivots = np.abs(np.diag(lu[0]))
+    if not np.all(np.isfinite(lu[0])) or np.min(pivots) <= GY_PIVOT_RTOL * np.max(pivots):
+        return E, J, B, C, np.zeros((C.shape[0], B.shape[1]))
+    X = sla.lu_solve(lu, np.hstack([J[n:, :n], B[n:]]))
+    gx_, gp_ = X[:, :n], X[:, n:]
+    fy, cy = J[:n, n:], C[:, n:]
+    return (E[:n, :n], J[:n, :n] - fy @ gx_, B[:n] - fy @ gp_, C[:, :n] - cy @ gx_, -cy @ gp_)
+
+
 def _finite_part(E, J, B, C, sigma: float = PENCIL_SHIFT, fastest: float = FASTEST_MODE):
     """Exact state-space form (A, B, C, D) of the finite modes of E ż = J z + B p, y = C z, and their basis."""
     shifted = J - sigma * E
@@ -427,7 +450,9 @@ def linearise(op: OperatingPoint, outputs=("df_coi", "speeds"), *, case: str = "
               keep_zero_mode: bool = False) -> ct.StateSpace:
     """:func:`linearised` at an :class:`OperatingPoint` already solved (``keep_zero_mode`` for checks)."""
     E, J, B, C, names = _descriptor(op, outputs)
+    E, J, B, C, D0 = _eliminate_algebraic(E, J, B, C, op.system.dae.n)
     A, Bm, Cm, D, V1 = _finite_part(E, J, B, C)
+    D = D + D0
     _refuse_unstable(op, A, V1, case or "case", margin)
     if not keep_zero_mode:
         A, Bm, Cm = _remove_zero_mode(A, Bm, Cm, names)
