@@ -44,7 +44,8 @@ def _gen_at(case, bus):
     import andes
 
     ss = andes.load(andes.get_case(case), default_config=True, no_output=True, setup=False)
-    return ss.PV.idx.v[ss.PV.bus.v.index(bus)] if bus in ss.PV.bus.v else ss.Slack.idx.v[0]
+    (gen,) = [i for m in (ss.PV, ss.Slack) for i, b in zip(m.idx.v, m.bus.v) if b == bus]
+    return gen
 
 
 def _zoh(values_by_name, names, t):
