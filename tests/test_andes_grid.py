@@ -71,7 +71,7 @@ def test_kundur_modes_equal_andes_eig(kundur):
     poles = full.poles()
     assert mu.size == poles.size
     # Two computations of the same 52 eigenvalues (ANDES: Schur complement; here: pencil separation);
-    # measured agreement 7e-10 rad/s on modes up to ~60 rad/s.
+    # measured agreement 1.2e-8 rad/s on modes up to ~60 rad/s.
     assert _nearest_distance(mu, poles) < 1e-7
     assert _nearest_distance(poles, mu) < 1e-7
 
