@@ -159,6 +159,8 @@ class OperatingPoint:
         +1 for a load channel, −1 for a generator channel (a negative load).
     base : numpy.ndarray
         Power-flow active power of each driven load [p.u.] (0 for a generator channel).
+    x0, y0 : numpy.ndarray
+        States and algebraic variables at the operating point (after TDS initialisation).
     setup_time, pflow_time : float
         Wall time of loading and of the power flow + TDS initialisation [s].
     """
@@ -168,6 +170,8 @@ class OperatingPoint:
     loads: tuple
     signs: np.ndarray
     base: np.ndarray
+    x0: np.ndarray
+    y0: np.ndarray
     setup_time: float
     pflow_time: float
 
@@ -212,9 +216,9 @@ def operating_point(case: str, loads="all", generators_as_loads=()) -> Operating
     for key, value in _CONSTANT_POWER.items():
         setattr(ss.PQ.config, key, value)
     ss.setup()
-    for event in ss.groups["TimedEvent"].models.values():  # the case's own disturbances (Kundur trips a line)
-        if event.n:
-            event.u.v[:] = 0.0
+    # No timed events: the case's own disturbances (Kundur trips a line at 2 s) are not ours, and their
+    # switching times would insert 1e-4 s steps that move TDS off the sample grid.
+    ss.options["flat"] = True
     t1 = time.perf_counter()
     ss.PFlow.run()
     if not ss.PFlow.converged:
@@ -228,7 +232,8 @@ def operating_point(case: str, loads="all", generators_as_loads=()) -> Operating
     driven = tuple(chosen) + tuple(f"{_NEGATIVE_LOAD}{_label(_static_gen_bus(ss, g)[0], g)}" for g in gens)
     signs = np.r_[np.ones(len(chosen)), -np.ones(len(gens))]
     base = ss.PQ.Ppf.v[[ss.PQ.idx.v.index(ld) for ld in driven]].copy()
-    return OperatingPoint(ss, channels, driven, signs, base, t1 - t0, time.perf_counter() - t1)
+    x0, y0 = np.array(ss.dae.x, dtype=float), np.array(ss.dae.y, dtype=float)
+    return OperatingPoint(ss, channels, driven, signs, base, x0, y0, t1 - t0, time.perf_counter() - t1)
 
 
 # --- outputs -----------------------------------------------------------------------------------------------
@@ -526,21 +531,32 @@ def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), 
     ss.TDS.config.tol = tol
     ss.TDS.config.limit_store = 0  # keep the whole history in memory: it is read back below
     ss.TDS.callpert = hold
-    ss.TDS.run(no_summary=True)
-    ss.TDS.callpert = None
+    try:
+        ss.TDS.run(no_summary=True)
+    finally:
+        ss.TDS.callpert = None
     if ss.TDS.busted or ss.dae.t < t[-1]:
         v_min = float(np.min(np.asarray(ss.dae.y)[ss.Bus.v.a]))
         raise ReplayError(f"replay: ANDES TDS stopped at t={float(ss.dae.t):.4g} s before t={t[-1]:.4g} s "
                           f"(Newton diverged; lowest bus voltage v_min={v_min:.3f} p.u.: a voltage collapse "
                           "of the constant-power loads if well below 1)")
-    ts = ss.dae.ts
-    tt = np.asarray(ts.t)
-    keep = np.r_[True, np.diff(tt) > 0]
-    idx = np.clip(np.searchsorted(tt[keep], t - 1e-9 * dt), 0, np.count_nonzero(keep) - 1)
-    X, Y = np.asarray(ts.x)[keep], np.asarray(ts.y)[keep]
-    # Row 0 of the history is the operating point at t = 0: the reference the deviations are taken from.
+    tt, X, Y = _history(op)
+    idx = np.clip(np.searchsorted(tt, t - 0.5 * dt), 0, tt.size - 1)
+    if np.max(np.abs(tt[idx] - t)) > 1e-6 * dt:
+        raise ReplayError(f"replay: ANDES TDS stepped off the sample grid (dt={dt!r} s)")
+    # Row 0 is the operating point at t = 0: the reference the deviations are taken from.
     out = _outputs_of(op, names, np.vstack([X[:1], X[idx]]), np.vstack([Y[:1], Y[idx]]))
     return {name: y[1:] for name, y in out.items()}
+
+
+def _history(op: OperatingPoint):
+    """TDS history (t, x, y) with the operating point as its first row (ANDES stores from the first step on)."""
+    ts = op.system.dae.ts
+    tt, X, Y = np.asarray(ts.t, dtype=float), np.asarray(ts.x), np.asarray(ts.y)
+    if tt.size == 0 or tt[0] > 0:
+        tt, X, Y = np.r_[0.0, tt], np.vstack([op.x0, X]), np.vstack([op.y0, Y])
+    keep = np.r_[True, np.diff(tt) > 0]
+    return tt[keep], X[keep], Y[keep]
 
 
 def replay(t, trajectories, *, case: str = CASES[0], loads="all", generators_as_loads=(),

@@ -228,3 +228,16 @@ def test_without_andes_the_error_says_how_to_install(monkeypatch):
     with pytest.raises(ag.AndesUnavailableError, match=r"pip install 'wc-dobc\[andes\]'") as err:
         ag.linearised()
     assert isinstance(err.value, ValueError)  # one line and exit 2 through the campaigns' model loader
+
+
+def test_replay_of_an_input_from_the_first_sample(kundur):
+    # ANDES stores its history from the first step on: the t = 0 sample and the reference must be
+    # the operating point, so that a load change on [0, dt) shows as a response, not as the reference.
+    op, sys_, _ = kundur
+    t = np.arange(0.0, 1.0 + DT / 2, DT)
+    u = np.full_like(t, 0.001 * op.base[0])  # 0.1 % of load PQ_0 from t = 0
+    rep = ag.simulate(op, t, {op.channels[0]: u}, ("df_coi",))["df_coi"]
+    lin = ct.forced_response(ct.c2d(sys_, DT), T=t, U=_zoh({op.channels[0]: u}, sys_.input_labels, t)).outputs[0]
+    assert rep[0] == 0.0
+    # Half a TDS step of lag at the step (trapezoid): 1 % of the value reached at 1 s covers it.
+    np.testing.assert_allclose(rep, lin, rtol=0, atol=0.01 * np.abs(lin[-1]))
