@@ -18,6 +18,13 @@ Every signal is a deviation from the power-flow operating point.
 Names are ``<model>_<idx>`` (``dP_PQ_0``, ``df_GENROU_1``, ``dP_Line_4``) unless the ANDES idx
 already starts with its model name. :func:`signal_units` gives the unit of any name.
 
+Use
+---
+:func:`linearised` (the user model), :func:`replay` (its nonlinear replay, same keyword
+arguments); for many replays of one case, :func:`operating_point` once, then
+:func:`linearise` and :func:`simulate`; :func:`held` samples a worst case's inputs for them.
+docs/andes.md has the measurements.
+
 Linearisation (method)
 ----------------------
 ANDES writes the grid as T·ẋ = f(x, y, p), 0 = g(x, y, p), with T = diag(``dae.Tf``) and
@@ -55,9 +62,10 @@ import control as ct
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "GY_PIVOT_RTOL", "ROUNDOFF_RTOL", "TDS_TOL",
-           "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
-           "OperatingPoint", "operating_point", "linearised", "linearise", "replay", "simulate", "held", "signal_units"]
+__all__ = ["CASES", "PENCIL_SHIFT", "FASTEST_MODE", "ZERO_MODE_TOL", "STABILITY_MARGIN", "GY_PIVOT_RTOL",
+           "ROUNDOFF_RTOL", "TDS_TOL", "AndesUnavailableError", "AndesCaseError", "UnstableCaseError", "ReplayError",
+           "OperatingPoint", "operating_point", "linearised", "linearise", "descriptor", "line_flow", "replay",
+           "simulate", "held", "signal_units"]
 
 CASES = ("kundur/kundur_full.xlsx", "ieee39/ieee39_full.xlsx")
 """Bundled ANDES cases this adapter is tested on (any case ANDES's ``get_case`` finds, or a file, is accepted)."""
@@ -242,8 +250,19 @@ def _machines(ss):
     return [ss.models[m] for m in ss.groups["SynGen"].models if ss.models[m].n]
 
 
-def _line_flow(line, y, grad: bool = False):
-    """Active power into each line at bus1 [p.u.], ANDES's ``Line.a1`` equation, and its gradient."""
+def line_flow(line, y, grad: bool = False):
+    """Active power into each line at its bus1 end [p.u.]: ANDES's own ``Line.a1`` equation.
+
+    Parameters
+    ----------
+    line : andes Line model
+        ``system.Line`` after setup.
+    y : numpy.ndarray
+        Algebraic variables, shape (..., m) (one or many time steps).
+    grad : bool
+        Also return the gradient: a dict from the line's variables (``v1``, ``a1``, ``v2``,
+        ``a2``) to ∂P/∂variable per line [p.u./p.u., p.u./rad].
+    """
     v1, a1, v2, a2 = (y[..., var.a] for var in (line.v1, line.a1, line.v2, line.a2))
     g, b = line.ghk.v, line.bhk.v
     ue, it, it2 = line.ue.v, line.itap.v, line.itap2.v
@@ -286,8 +305,12 @@ def _dense(mat) -> np.ndarray:
     return np.array(kvxopt.matrix(mat))
 
 
-def _descriptor(op: OperatingPoint, outputs):
-    """E, J, B, C of the linear DAE E ż = J z + B p, y = C z at the operating point (z = (x, y)); output names."""
+def descriptor(op: OperatingPoint, outputs):
+    """The linear DAE E ż = J z + B p, y = C z at the operating point, z = (x, y) (dense).
+
+    Returns E, J (ANDES's Jacobians [[fx, fy], [gx, gy]]), B (load channels), C (outputs)
+    and the output names. C (sE − J)⁻¹ B is the transfer function :func:`linearise` realises.
+    """
     ss = op.system
     dae = ss.dae
     n = dae.n
@@ -306,7 +329,7 @@ def _output_matrix(ss, outputs, size: int):
     names, machines, lines, fn = _output_table(ss, outputs)
     n = ss.dae.n
     C = np.zeros((len(names), size))
-    _, grads = _line_flow(ss.Line, np.asarray(ss.dae.y), grad=True)
+    _, grads = line_flow(ss.Line, np.asarray(ss.dae.y), grad=True)
     total_m = sum(float(np.sum(mm.M.v)) for mm in _machines(ss))
     for r, name in enumerate(names):
         if name == "df_coi":
@@ -454,7 +477,7 @@ def linearised(case: str = CASES[0], loads="all", generators_as_loads=(), output
 def linearise(op: OperatingPoint, outputs=("df_coi", "speeds"), *, case: str = "", margin: float = STABILITY_MARGIN,
               keep_zero_mode: bool = False) -> ct.StateSpace:
     """:func:`linearised` at an :class:`OperatingPoint` already solved (``keep_zero_mode`` for checks)."""
-    E, J, B, C, names = _descriptor(op, outputs)
+    E, J, B, C, names = descriptor(op, outputs)
     E, J, B, C, D0 = _eliminate_algebraic(E, J, B, C, op.system.dae.n)
     A, Bm, Cm, D, V1 = _finite_part(E, J, B, C)
     D = D + D0
@@ -492,7 +515,7 @@ def _outputs_of(op: OperatingPoint, names, X: np.ndarray, Y: np.ndarray) -> dict
     ss = op.system
     _, machines, lines, fn = _output_table(ss, names)
     total_m = sum(float(np.sum(m.M.v)) for m in _machines(ss))
-    flows = _line_flow(ss.Line, Y) if any(n in lines for n in names) else None
+    flows = line_flow(ss.Line, Y) if any(n in lines for n in names) else None
     out = {}
     for name in names:
         if name == "df_coi":

@@ -78,7 +78,7 @@ def test_kundur_modes_equal_andes_eig(kundur):
 
 def test_zero_mode_removal_keeps_the_transfer_function(kundur):
     op, sys_, full = kundur
-    E, J, B, C, _ = ag._descriptor(op, KUNDUR_OUT)
+    E, J, B, C, _ = ag.descriptor(op, KUNDUR_OUT)
     assert np.min(np.abs(full.poles())) < ag.ZERO_MODE_TOL
     assert np.min(np.abs(sys_.poles())) > 1e-3  # the zero mode is gone, nothing else near it
     for w in (0.1, 1.0, 7.0, 40.0):
@@ -92,7 +92,7 @@ def test_zero_mode_removal_keeps_the_transfer_function(kundur):
 def test_input_matrix_is_the_residual_derivative(kundur):
     op, _, _ = kundur
     ss = op.system
-    _, _, B, _, _ = ag._descriptor(op, KUNDUR_OUT)
+    _, _, B, _, _ = ag.descriptor(op, KUNDUR_OUT)
     n = ss.dae.n
     for j, load in enumerate(op.loads):
         k = ss.PQ.idx.v.index(load)
@@ -114,14 +114,14 @@ def test_line_flow_is_andes_line_equation(kundur):
     ss = op.system
     ss.TDS.fg_update(ss.exist.pflow_tds)
     y = np.asarray(ss.dae.y).copy()
-    p, grads = ag._line_flow(ss.Line, y, grad=True)
+    p, grads = ag.line_flow(ss.Line, y, grad=True)
     np.testing.assert_allclose(p, ss.Line.a1.e, rtol=1e-12, atol=1e-12)  # same formula, same numbers
     for var, g in grads.items():
         for k in range(ss.Line.n):  # one line at a time: parallel lines share their buses' variables
             yp, ym = y.copy(), y.copy()
             yp[var.a[k]] += 1e-6
             ym[var.a[k]] -= 1e-6
-            fd = (ag._line_flow(ss.Line, yp)[k] - ag._line_flow(ss.Line, ym)[k]) / 2e-6
+            fd = (ag.line_flow(ss.Line, yp)[k] - ag.line_flow(ss.Line, ym)[k]) / 2e-6
             assert g[k] == pytest.approx(fd, rel=1e-6, abs=1e-8)  # central difference: error O(h²) = 1e-12
 
 
@@ -138,7 +138,7 @@ def test_ieee39_is_stable_and_matches_its_pencil(ieee39):
     # Jacobians has none: 150 finite modes, the slowest non-zero one at -0.160 1/s.
     op, sys_ = ieee39
     assert sys_.ninputs == 20 and sys_.noutputs == 11
-    E, J, B, C, _ = ag._descriptor(op, ("df_coi",))
+    E, J, B, C, _ = ag.descriptor(op, ("df_coi",))
     w = sla.eigvals(J, E)
     finite = w[np.isfinite(w) & (np.abs(w) < 1e6)]
     assert finite.size == sys_.nstates + 1 == 150
