@@ -564,11 +564,13 @@ def simulate(op: OperatingPoint, t, trajectories, outputs=("df_coi", "speeds"), 
                           f"(Newton diverged; lowest bus voltage v_min={v_min:.3f} p.u.: a voltage collapse "
                           "of the constant-power loads if well below 1)")
     tt, X, Y = _history(op)
-    idx = np.clip(np.searchsorted(tt, t - 0.5 * dt), 0, tt.size - 1)
-    if np.max(np.abs(tt[idx] - t)) > 1e-6 * dt:
-        raise ReplayError(f"replay: ANDES TDS stepped off the sample grid (dt={dt!r} s)")
+    # On the grid the weights are exactly 0 or 1; where ANDES halved a step to converge (fixed step with
+    # shrinking), its later steps lie off the grid and the samples are interpolated linearly between them.
+    idx = np.clip(np.searchsorted(tt, t, side="left"), 1, tt.size - 1)
+    w = np.clip((t - tt[idx - 1]) / (tt[idx] - tt[idx - 1]), 0.0, 1.0)[:, None]
+    Xs, Ys = (1 - w) * X[idx - 1] + w * X[idx], (1 - w) * Y[idx - 1] + w * Y[idx]
     # Row 0 is the operating point at t = 0: the reference the deviations are taken from.
-    out = _outputs_of(op, names, np.vstack([X[:1], X[idx]]), np.vstack([Y[:1], Y[idx]]))
+    out = _outputs_of(op, names, np.vstack([X[:1], Xs]), np.vstack([Y[:1], Ys]))
     return {name: y[1:] for name, y in out.items()}
 
 
