@@ -241,3 +241,18 @@ def test_replay_of_an_input_from_the_first_sample(kundur):
     assert rep[0] == 0.0
     # Half a TDS step of lag at the step (trapezoid): 1 % of the value reached at 1 s covers it.
     np.testing.assert_allclose(rep, lin, rtol=0, atol=0.01 * np.abs(lin[-1]))
+
+
+def test_generator_channel_replays_as_more_generation():
+    # Kundur's generator 2 (a PV) as a negative load: +0.05 p.u. of generation raises the frequency,
+    # in the linear model and in TDS alike (the replay drives its bus load with the opposite sign).
+    op = ag.operating_point(KUNDUR, loads=(), generators_as_loads=(2,))
+    sys_ = ag.linearise(op, ("df_coi",), case=KUNDUR)
+    assert op.channels == ("dP_PV_2",) and op.base.tolist() == [0.0]
+    t = np.arange(0.0, 1.5 + DT / 2, DT)
+    u = np.where(t >= 0.5, 0.05, 0.0)
+    rep = ag.simulate(op, t, {"dP_PV_2": u}, ("df_coi",))["df_coi"]
+    lin = ct.forced_response(ct.c2d(sys_, DT), T=t, U=u[None, :]).outputs
+    assert lin[-1] > 0
+    # Half a TDS step of lag at the step (trapezoid) and 0.05 p.u. of nonlinearity: 2 % of the final value.
+    np.testing.assert_allclose(rep, lin, rtol=0, atol=0.02 * lin[-1])
