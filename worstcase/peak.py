@@ -24,23 +24,27 @@ must reproduce the value to 1e-6 relative.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import ClosedLoop, PiecewiseConstant, simulate
+from controllers import ClosedLoop, PiecewiseConstant, SimulationError, simulate
 
 from ._lagrange import PhaseLagrangian, channel_bounds, tv_lagrangian_applies
 from .families import IncrementStats
-from .linear import LinearMaximizer, _box_budget_max, maximize_closed_form
+from .linear import LP_SOLVERS, LinearMaximizer, _box_budget_max, maximize_closed_form
 from .objectives import Objective, objective, peak_type_names
 from .response import PulseResponse, pulse_response, to_inputs
 from .sets import JointSet, PeriodGrid
 
 __all__ = ["WorstCase", "VerificationError", "worst_case", "worst_peak", "worst_nadir", "worst_rocof",
-           "worst_functional", "maximize_rows", "RowMaximum", "OBJECTIVES", "GAP_RTOL", "LP_BUDGET"]
+           "worst_functional", "maximize_rows", "RowMaximum", "OBJECTIVES", "GAP_RTOL", "LP_BUDGET",
+           "lp_solver_for", "output_names"]
 
 OBJECTIVES = ("peak", "nadir", "rocof")
 """The peak-type objectives of :func:`worst_peak`, :func:`worst_nadir`, :func:`worst_rocof`
@@ -72,6 +76,7 @@ class RowMaximum:
     status: str
     n_solved: int
     solve_time: float
+    solver: str = "closed_form"
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -103,7 +108,12 @@ class WorstCase:
     grid : PeriodGrid or None
         The period grid of ``x`` (for :meth:`to_frame`).
     output : str
-        The loop output the objective is taken of.
+        The loop output the objective is taken of; over several outputs, the one that
+        attains the worst value (``x`` and ``inputs`` are then its worst trajectories).
+    by_output : tuple of (str, float, float)
+        ``(output, value, bound)`` of every analysed output, in the order asked for; the
+        worst case over them is the largest value (the lowest for a nadir), certified by the
+        largest bound.
     """
 
     objective: str
@@ -120,6 +130,7 @@ class WorstCase:
     solve_time: float
     grid: PeriodGrid | None = None
     output: str = "df"
+    by_output: tuple[tuple[str, float, float], ...] = ()
 
     @property
     def gap(self) -> float:
@@ -337,8 +348,20 @@ def _chunk_rows(joint: JointSet) -> int:
     return max(1, _CHUNK_FLOATS // max(joint.size, 1))
 
 
+def lp_solver_for(joint: JointSet, lp_solver: str = "auto") -> str:
+    """The LP backend a search over ``joint`` uses: ``lp_solver`` itself, or for ``"auto"``
+    HiGHS on sets coupled across channels (``A x ≤ b``: many LPs of one model, which the
+    warm-started simplex re-solves 8× faster than Clarabel) and Clarabel otherwise (the
+    paper's ramp and TV sets, whose few LPs are certified tightly by interior-point duals)."""
+    if lp_solver == "auto":
+        return "HIGHS" if joint.A is not None else "CLARABEL"
+    if lp_solver not in LP_SOLVERS:
+        raise ValueError(f"lp_solver={lp_solver!r} must be 'auto' or one of {list(LP_SOLVERS)}")
+    return lp_solver
+
+
 def maximize_rows(joint: JointSet, rows, method: str = "auto", gap_rtol: float = GAP_RTOL,
-                  lp_budget: int = LP_BUDGET) -> RowMaximum:
+                  lp_budget: int | None = LP_BUDGET, lp_solver: str = "auto") -> RowMaximum:
     """max over rows r of max_{x ∈ joint} r·x, exact and certified.
 
     Parameters
@@ -352,11 +375,16 @@ def maximize_rows(joint: JointSet, rows, method: str = "auto", gap_rtol: float =
     gap_rtol : float
         Relative optimality gap at which the LP search stops (the certificate is then within
         this of the value); the closed form is exact.
-    lp_budget : int
-        Most LPs one search may solve (then status ``gap_limited``, the gap in the bound).
+    lp_budget : int or None
+        Most LPs one search may solve (then status ``gap_limited``, the gap in the bound);
+        ``None``: no cap, the search runs until no open row's bound exceeds the best value
+        by more than the gap.
+    lp_solver : str
+        ``"auto"`` (see :func:`lp_solver_for`), ``"CLARABEL"`` or ``"HIGHS"``.
     """
-    if not (isinstance(lp_budget, int) and lp_budget >= 1):
-        raise ValueError(f"maximize_rows: lp_budget={lp_budget!r} must be an integer >= 1")
+    if not (lp_budget is None or (isinstance(lp_budget, int) and not isinstance(lp_budget, bool)
+                                  and lp_budget >= 1)):
+        raise ValueError(f"maximize_rows: lp_budget={lp_budget!r} must be an integer >= 1 or None")
     if not (0 <= gap_rtol < 1):
         raise ValueError(f"maximize_rows: gap_rtol={gap_rtol!r} must be in [0, 1)")
     start = time.perf_counter()
@@ -374,7 +402,8 @@ def maximize_rows(joint: JointSet, rows, method: str = "auto", gap_rtol: float =
         res = maximize_closed_form(joint, row)
         return RowMaximum(best, res.value, max(res.bound, value, left), res.stacked, "closed_form",
                           res.status, 1, time.perf_counter() - start)
-    return _lp_search(joint, src, start, gap_rtol, lp_budget)
+    return _lp_search(joint, src, start, gap_rtol, math.inf if lp_budget is None else lp_budget,
+                      lp_solver_for(joint, lp_solver))
 
 
 _FIRST_CHUNK = 16
@@ -462,7 +491,7 @@ _DUAL_UPDATE_ROWS = 4000
 
 
 def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
-               lp_budget: int = LP_BUDGET) -> RowMaximum:
+               lp_budget: float = LP_BUDGET, lp_solver: str = "CLARABEL") -> RowMaximum:
     """Solve rows by LP in decreasing order of an upper bound until none can beat the best.
 
     Initial bounds are per-channel relaxations (:func:`_channel_upper_bound`; they drop only
@@ -471,7 +500,7 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
     a few LPs close the others. The largest bound left open, or the best solved certificate,
     is the global certificate.
     """
-    lm = LinearMaximizer(joint)
+    lm = LinearMaximizer(joint, lp_solver)
     ub = src.relaxation_bound(joint)
     # TV sets: after the first LP, one Lagrangian bound per row and TV budget (exact for the LP).
     lagrange = (joint.A is None and any(ch.total_variation is not None for ch in joint.channels)
@@ -536,7 +565,7 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
     if left.size:
         status = "gap_limited"
     return RowMaximum(i, best_value, certificate, res.stacked, "lp", status, n_solved,
-                      time.perf_counter() - start)
+                      time.perf_counter() - start, lm.solver)
 
 
 def _tv_seeds(joint: JointSet, form, y: np.ndarray) -> dict[int, list]:
@@ -595,15 +624,18 @@ def _lagrangian_pass(joint: JointSet, src, ub: np.ndarray, open_rows: np.ndarray
 
 
 def _dual_bounds(form, rows: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Weak-duality bound h·y + Σ max(r·lo, r·hi), r = row − Gᵀy, of every row (y clipped ≥ 0)."""
+    """Weak-duality bound h·y + Σ max(r·lo, r·hi), r = row − Gᵀy, of every row (y clipped ≥ 0).
+
+    ``rows`` is overwritten (it is a fresh extraction): max(r lo, r hi) = r·c + |r|·w with the
+    box centre c and half-width w, two matrix-vector products instead of three temporaries."""
     y = np.maximum(y, 0.0)
     g = form.G.T @ y
     nx = form.n_x
-    r = rows - g[None, :nx]
     lo, hi = form.lo, form.hi
     aux = -g[nx:]
+    r = np.subtract(rows, g[None, :nx], out=rows)
     b = (float(form.h @ y) + float(np.sum(np.maximum(aux * lo[nx:], aux * hi[nx:])))
-         + np.sum(np.maximum(r * lo[:nx], r * hi[:nx]), axis=1))
+         + r @ ((lo[:nx] + hi[:nx]) / 2) + np.abs(r, out=r) @ ((hi[:nx] - lo[:nx]) / 2))
     return b + 1e-9 * (np.abs(b) + 1.0)  # floating-point slack of the sums above
 
 
@@ -628,10 +660,10 @@ def _finish(obj: Objective, loop: ClosedLoop, joint: JointSet, pr: PulseResponse
     _verify(best.value, float(simulated), best.bound, f"{obj.name} of {pr.output!r} for loop {loop.name!r}")
     # The trajectory's own worst sample can beat the row it was optimised for by up to the gap.
     value = max(best.value, float(simulated))
-    solver = "closed_form" if best.method == "closed_form" else "CLARABEL"
     sign = obj.sign
     return WorstCase(obj.name, sign * value, float(pr.t[k]), sign * best.bound, x, inputs, sign * float(simulated),
-                     best.method, best.status, solver, best.n_solved, best.solve_time, joint.grid, pr.output)
+                     best.method, best.status, best.solver, best.n_solved, best.solve_time, joint.grid, pr.output,
+                     ((pr.output, sign * value, sign * best.bound),))
 
 
 def _check_loop(loop: ClosedLoop) -> None:
@@ -641,49 +673,97 @@ def _check_loop(loop: ClosedLoop) -> None:
                                 "its worst case over any non-trivial set is unbounded")
 
 
-def worst_case(loop: ClosedLoop, joint: JointSet, objective_name: str = "peak", output: str = "df",
-               horizon: float | None = None, method: str = "auto", gap_rtol: float = GAP_RTOL,
-               lp_budget: int = LP_BUDGET) -> WorstCase:
+def output_names(loop: ClosedLoop, output: str | Sequence[str]) -> tuple[str, ...]:
+    """``output`` as a tuple of loop output names, checked: one name, or several (no duplicates).
+
+    Raises
+    ------
+    controllers.SimulationError
+        (a ValueError) An empty selection, a duplicate, or a name that is not a loop output (with the closest).
+    """
+    names = (output,) if isinstance(output, str) else tuple(output)
+    if not names or not all(isinstance(o, str) for o in names):
+        raise SimulationError(f"worst_case: output={output!r} must be an output name or a non-empty sequence of them")
+    for i, o in enumerate(names):
+        if o in names[:i]:
+            raise SimulationError(f"worst_case: output[{i}]={o!r} is a duplicate")
+        if o not in loop.outputs:
+            close = difflib.get_close_matches(o, loop.outputs, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise SimulationError(f"worst_case: output={o!r} is not an output of loop {loop.name!r} "
+                             f"{list(loop.outputs)}{hint}")
+    return names
+
+
+def worst_case(loop: ClosedLoop, joint: JointSet, objective_name: str = "peak",
+               output: str | Sequence[str] = "df", horizon: float | None = None, method: str = "auto",
+               gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET, lp_solver: str = "auto") -> WorstCase:
     """Exact, certified worst case of a registered peak-type objective (``"peak"``, ``"nadir"``,
     ``"rocof"``; see :mod:`worstcase.objectives`) of ``output`` over the set, t in
     (t0, horizon] (default: the grid's horizon), re-simulated and checked to 1e-6 relative.
+
+    ``joint`` names the disturbance channels (any number, each a loop input with its own set,
+    optionally coupled, see :mod:`worstcase.couplings`). ``output`` is one loop output or a
+    sequence of them: the worst case is then the worst over all of them, and the result names
+    the output that attains it (``output``) with every output's value (``by_output``). Each
+    output is searched once; the searches share nothing but the loop's step responses.
     """
     obj = objective(objective_name)
     if not obj.exact or obj.reduce is None:
         raise ValueError(f"worst_case: objective={objective_name!r} is not a peak-type objective; "
                          f"choose one of {list(peak_type_names())}")
+    names = output_names(loop, output)
     _check_loop(loop)
-    pr = pulse_response(loop, joint, output, horizon)
     h = joint.grid.horizon if horizon is None else horizon
-    rows_of = pr.derivative(loop.dt) if obj.derivative else pr
-    best = maximize_rows(joint, _ToeplitzRows(rows_of, obj.signs), method, gap_rtol, lp_budget)
-    return _finish(obj, loop, joint, pr, best, h)
+    results = []
+    for name in names:
+        pr = pulse_response(loop, joint, name, horizon)
+        rows_of = pr.derivative(loop.dt) if obj.derivative else pr
+        best = maximize_rows(joint, _ToeplitzRows(rows_of, obj.signs), method, gap_rtol, lp_budget, lp_solver)
+        results.append(_finish(obj, loop, joint, pr, best, h))
+    return results[0] if len(results) == 1 else _worst_over(obj, results)
 
 
-def worst_peak(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-               method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
+def _worst_over(obj: Objective, results: list[WorstCase]) -> WorstCase:
+    """The worst of per-output worst cases (in the maximised sense), certified by the largest bound."""
+    sign = obj.sign
+    worst = max(results, key=lambda w: sign * w.value)
+    statuses = sorted({w.status for w in results})
+    return dataclasses.replace(
+        worst, bound=sign * max(sign * w.bound for w in results),
+        status="gap_limited" if "gap_limited" in statuses else ",".join(statuses),
+        n_solved=sum(w.n_solved for w in results), solve_time=sum(w.solve_time for w in results),
+        by_output=tuple(b for w in results for b in w.by_output))
+
+
+def worst_peak(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
+               method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+               lp_solver: str = "auto") -> WorstCase:
     """Worst peak |y(t)| over the set, t in (t0, horizon] (default: the grid's horizon).
 
     Returns the exact maximum over x ∈ joint of max_t |y(t)|, its time, a certificate and the
-    trajectories, re-simulated and checked to 1e-6 relative.
+    trajectories, re-simulated and checked to 1e-6 relative. Several outputs: the worst over them.
     """
-    return worst_case(loop, joint, "peak", output, horizon, method, gap_rtol, lp_budget)
+    return worst_case(loop, joint, "peak", output, horizon, method, gap_rtol, lp_budget, lp_solver)
 
 
-def worst_nadir(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
+def worst_nadir(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                lp_solver: str = "auto") -> WorstCase:
     """Lowest y(t) over the set (the frequency nadir); ``value`` and ``bound`` are minima (≤ 0 typically)."""
-    return worst_case(loop, joint, "nadir", output, horizon, method, gap_rtol, lp_budget)
+    return worst_case(loop, joint, "nadir", output, horizon, method, gap_rtol, lp_budget, lp_solver)
 
 
-def worst_rocof(loop: ClosedLoop, joint: JointSet, output: str = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
+def worst_rocof(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                lp_solver: str = "auto") -> WorstCase:
     """Worst rate of change max |y(t_{k+1}) − y(t_k)|/dt over the set [output unit/s]."""
-    return worst_case(loop, joint, "rocof", output, horizon, method, gap_rtol, lp_budget)
+    return worst_case(loop, joint, "rocof", output, horizon, method, gap_rtol, lp_budget, lp_solver)
 
 
 def worst_functional(loop: ClosedLoop, joint: JointSet, t: float, output: str = "df", weight: float = 1.0,
-                     method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int = LP_BUDGET) -> WorstCase:
+                     method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                     lp_solver: str = "auto") -> WorstCase:
     """Worst value of the linear functional weight·y(t) at one time t (t0 < t) [output unit]."""
     _check_loop(loop)
     h = max(t, joint.grid.horizon)
@@ -691,5 +771,5 @@ def worst_functional(loop: ClosedLoop, joint: JointSet, t: float, output: str = 
     k = int(np.argmin(np.abs(pr.t - t)))
     if abs(pr.t[k] - t) > 1e-9:
         raise ValueError(f"worst_functional: t={t!r} is not a sample time after t0={joint.grid.t0!r}")
-    best = maximize_rows(joint, weight * pr.rows(np.array([k])), method, gap_rtol, lp_budget)
+    best = maximize_rows(joint, weight * pr.rows(np.array([k])), method, gap_rtol, lp_budget, lp_solver)
     return _finish(objective("functional"), loop, joint, pr, best, h, lambda y, dt: (float(weight * y[k]), k))

@@ -70,12 +70,21 @@ class PulseResponse:
     n_periods: int
     output: str
     _padded: np.ndarray = field(init=False, repr=False)
+    _pulses: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         # Index −1 of the padded kernels is a zero column: lags before the step gather zeros.
         padded = np.concatenate([self.kernels, np.zeros((self.kernels.shape[0], 1))], axis=1)
         padded.setflags(write=False)
         object.__setattr__(self, "_padded", padded)
+        # n·p zeros, then g(j) − g(j − p): a row of R is a stride −p slice of this (see rows).
+        g, p = self.kernels, self.period
+        pulses = np.zeros((g.shape[0], self.n_periods * p + g.shape[1]))
+        body = pulses[:, self.n_periods * p:]
+        body[:] = g
+        body[:, p:] -= g[:, :-p] if p < g.shape[1] else 0.0
+        pulses.setflags(write=False)
+        object.__setattr__(self, "_pulses", pulses)
 
     # ------------------------------------------------------------------ shape
 
@@ -116,14 +125,25 @@ class PulseResponse:
         return self._padded[:, np.clip(j, -1, self.kernels.shape[1] - 1)]
 
     def rows(self, idx: np.ndarray) -> np.ndarray:
-        """Rows ``idx`` of R, shape (len(idx), size): differences of the step response."""
+        """Rows ``idx`` of R, shape (len(idx), size): differences of the step response.
+
+        Row k holds pulse(m − i p) over the periods i (m = k − k0), a slice of the padded
+        pulses with stride −p: one strided copy per row, no index arithmetic per entry. The
+        pulses are g(j) − g(j − p) as computed once, so the entries are those of the explicit
+        difference bit for bit."""
         idx = np.asarray(idx, dtype=np.int64)
-        k = (self.first + idx)[:, None]
-        starts = self.k0 + self.period * np.arange(self.n_periods)[None, :]
-        on = self._kernel_at(k - starts)
-        off = self._kernel_at(k - starts - self.period)
-        off[:, :, -1] = 0.0  # the last value holds: a step, not a pulse
-        return np.concatenate(list(on - off), axis=1)
+        n, p, n_ch = self.n_periods, self.period, self.n_channels
+        m = self.first - self.k0 + idx
+        out = np.empty((idx.size, n_ch, n))
+        if idx.size:
+            a = self._pulses
+            # view[c, r, i] = a[c, n p + r − i p] for every lag r ≥ 0 (r − (n−1) p ≥ −(n−1) p ≥ −n p).
+            view = np.lib.stride_tricks.as_strided(a[:, n * p:], shape=(n_ch, a.shape[1] - n * p, n),
+                                                   strides=(a.strides[0], a.strides[1], -p * a.strides[1]),
+                                                   writeable=False)
+            out[:] = view[:, m, :].transpose(1, 0, 2)
+            out[:, :, -1] = self._kernel_at(m - (n - 1) * p).T  # the last value holds: a step
+        return out.reshape(idx.size, n_ch * n)
 
     # ------------------------------------------------------------------ products
 
