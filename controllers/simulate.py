@@ -277,6 +277,8 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
     lift = _lifted_for(loop, (loop.outputs.index(output),), length, False)
     n_blocks = -(-n_samples // length)
     n, m = lift.a_l.shape[0], lift.reach_sum.shape[1]
+    if m > length:
+        return _adjoint_steps(loop, lift, output, n_blocks, length)[:, :n_samples]
     x = np.zeros((n_blocks, n, m))  # block-start states, one column per input channel
     power, k = lift.a_l, 1
     while k < n_blocks:
@@ -286,6 +288,26 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
         power, k = power @ power, 2 * k
     y = np.matmul(lift.obs, x) + lift.steps  # (n_blocks, length, m) for the single output row
     return y.reshape(n_blocks * length, m)[:n_samples].T
+
+
+def _adjoint_steps(loop: ClosedLoop, lift: _Lifted, output: str, n_blocks: int, length: int) -> np.ndarray:
+    """Step responses of one output to every input from the output side: the rows C A^k of
+    block j are those of block j − 1 times A^L, then Markov parameters C A^k B and their
+    cumulative sum. n_blocks·L·n² + samples·n·m flops, against n_blocks·n²·m for the block
+    states of all m inputs: used when m exceeds the block length L."""
+    sys = loop.system
+    i = loop.outputs.index(output)
+    B = np.asarray(sys.B, float)
+    rows = np.empty((n_blocks, length, B.shape[0]))
+    rows[0] = lift.obs  # C A^k, k < L
+    for j in range(1, n_blocks):
+        np.matmul(rows[j - 1], lift.a_l, out=rows[j])
+    markov = rows.reshape(n_blocks * length, -1)[:-1] @ B  # C A^k B for k = 0 … N − 2
+    out = np.empty((n_blocks * length, B.shape[1]))
+    out[0] = np.asarray(sys.D, float)[i]
+    np.cumsum(markov, axis=0, out=out[1:])
+    out[1:] += out[0]
+    return out.T
 
 
 def _common_batch(sizes: dict[str, int]) -> int:

@@ -487,7 +487,11 @@ def _split_rows(joint: JointSet, rows: np.ndarray) -> list[np.ndarray]:
     return [rows[:, i * n:(i + 1) * n] for i in range(joint.n_channels)]
 
 
-_DUAL_UPDATE_ROWS = 4000
+_DUAL_UPDATE_ROWS = {"CLARABEL": 4000, "HIGHS": 400}
+"""Open rows (highest bounds first) re-bounded by each LP's multipliers, per LP backend. A
+warm-started HiGHS LP costs about as much as re-bounding 400 rows of 50 channels × 190
+periods; 4 000 rows made the search 1.7× slower for 5 % fewer LPs, 64 rows 30 % more LPs
+(measured on a per-period budget across 50 channels)."""
 
 
 def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
@@ -548,8 +552,9 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
             # Only the highest open bounds decide the next LP and the certificate; updating
             # all rows would cost a full (rows × size) product per LP.
             rest = np.flatnonzero(open_rows)
-            if rest.size > _DUAL_UPDATE_ROWS:
-                rest = rest[np.argpartition(-ub[rest], _DUAL_UPDATE_ROWS)[:_DUAL_UPDATE_ROWS]]
+            keep = _DUAL_UPDATE_ROWS[lm.solver]
+            if rest.size > keep:
+                rest = rest[np.argpartition(-ub[rest], keep)[:keep]]
             for part in np.array_split(rest, max(1, -(-rest.size // _chunk_rows(joint)))):
                 if part.size:
                     ub[part] = np.minimum(ub[part], _dual_bounds(lm.form, src.take(part), res.dual))
