@@ -384,3 +384,19 @@ def test_solver_error_names_solver_and_status():
     lm._problem = _Stalled()
     with pytest.raises(SolverError, match=r"solver='CLARABEL' status='user_limit'"):
         lm.solve(np.ones(4))
+
+
+def test_highs_and_clarabel_agree_and_certify():
+    # The same LP through both backends: values agree to Clarabel's tolerances, both bounds certify.
+    pv = BudgetSet.paper("dP_pv", PAPER_GRID, 0.16, 0.6, 1.4, ramp=0.05)
+    load = BudgetSet.paper("dP_L", PAPER_GRID, 0.33, 0.7, 1.3, total_variation=0.2)
+    joint = JointSet((pv, load))
+    c = np.sin(np.linspace(0.0, 12.0, joint.size))
+    hs = LinearMaximizer(joint, "HIGHS").solve(c)
+    cl = LinearMaximizer(joint).solve(c)
+    assert hs.solver == "HIGHS" and cl.solver == "CLARABEL"
+    assert_allclose(hs.value, cl.value, rtol=0, atol=_lp_tol(_scale(joint, c)))
+    assert hs.value <= hs.bound <= hs.value + _lp_tol(_scale(joint, c))
+    assert joint.contains(hs.x, tol=1e-7)  # simplex vertex within HiGHS's 1e-7 feasibility tolerance
+    with pytest.raises(ValueError, match="solver='GLPK'"):
+        LinearMaximizer(joint, "GLPK")

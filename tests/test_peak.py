@@ -140,3 +140,60 @@ def test_tv_certificate_tight_and_equal_to_lp_scan(loop):
     assert wc.status == "optimal"
     assert wc.value >= scan * (1 - 1e-6)  # the scan visits every second row only
     assert (wc.bound - wc.value) <= 1e-4 * wc.value
+
+
+def _two_output_loop(loop):
+    """The LFC loop with a second output 2·Δf (an output whose worst case is known exactly)."""
+    import control as ct
+    from controllers import ClosedLoop
+
+    sys_ = loop.system
+    i = loop.outputs.index("df")
+    C = np.vstack([np.asarray(sys_.C), 2.0 * np.asarray(sys_.C)[i]])
+    D = np.vstack([np.asarray(sys_.D), 2.0 * np.asarray(sys_.D)[i]])
+    two = ct.ss(sys_.A, sys_.B, C, D, sys_.dt, inputs=list(loop.inputs), outputs=list(loop.outputs) + ["df2"])
+    return ClosedLoop("two outputs", two, loop.dt)
+
+
+@pytest.mark.parametrize("fn", [worst_peak, worst_nadir, worst_rocof], ids=["peak", "nadir", "rocof"])
+def test_worst_over_outputs_is_the_worst_output(loop, fn):
+    # Output df2 = 2·df: its worst case is exactly twice df's (linearity), so it wins, and the
+    # result over both equals its own single-output result bit for bit (same search).
+    two = _two_output_loop(loop)
+    joint = _box(PeriodGrid(1.0, 3.0, 0.1))
+    one = fn(two, joint, "df")
+    both = fn(two, joint, ("df", "df2"))
+    alone = fn(two, joint, "df2")
+    assert both.output == "df2" and both.value == alone.value and both.x[0].tolist() == alone.x[0].tolist()
+    assert alone.value == pytest.approx(2.0 * one.value, rel=1e-9)  # rounding of the scaled kernels
+    assert [name for name, _, _ in both.by_output] == ["df", "df2"]
+    assert both.by_output[0][1] == one.value and both.bound == alone.bound
+
+
+def test_unknown_output_names_the_closest(loop):
+    from controllers import SimulationError
+
+    joint = _box(PeriodGrid(1.0, 2.0, 0.1))
+    with pytest.raises(SimulationError, match=r"output='dff' is not an output of loop .*did you mean 'df'\?"):
+        worst_peak(loop, joint, ("df", "dff"))
+    with pytest.raises(SimulationError, match=r"output\[1\]='df' is a duplicate"):
+        worst_peak(loop, joint, ("df", "df"))
+    with pytest.raises(SimulationError, match="non-empty sequence"):
+        worst_peak(loop, joint, ())
+
+
+def test_coupled_set_closes_exactly_with_highs(loop):
+    # A per-period budget across both channels: HiGHS by default, searched until the gap closes;
+    # Clarabel on the same rows must agree to its 1e-8 tolerances.
+    from worstcase import SumLimit, coupled
+
+    joint = coupled(_box(PeriodGrid(1.0, 2.5, 0.1)).channels, [SumLimit(("dP_pv", "dP_L"), -0.05, 0.05)])
+    wc = worst_peak(loop, joint, lp_budget=None, gap_rtol=1e-9)
+    assert wc.solver == "HIGHS" and wc.status == "optimal"
+    assert wc.bound - wc.value <= 1e-9 * wc.value + 1e-12
+    ref = worst_peak(loop, joint, lp_budget=None, gap_rtol=1e-9, lp_solver="CLARABEL")
+    assert ref.solver == "CLARABEL" and wc.value == pytest.approx(ref.value, rel=1e-7)
+    with pytest.raises(ValueError, match="lp_solver='GLPK'"):
+        worst_peak(loop, joint, lp_solver="GLPK")
+    with pytest.raises(ValueError, match="lp_budget=0"):
+        worst_peak(loop, joint, lp_budget=0)

@@ -49,8 +49,11 @@ def _finite_or_none(owner: str, key: str, value: object) -> float | None:
 
 
 class Coupling:
-    """A linear coupling across named channels: ``rows(names, n_periods)`` gives its ``(A, b)``."""
+    """A linear coupling across named channels: ``rows(names, n_periods)`` gives its ``(A, b)``.
 
+    Subclasses are frozen dataclasses with a ``channels`` field (the names they couple)."""
+
+    __slots__ = ()
     channels: tuple[str, ...]
 
     def rows(self, names: tuple[str, ...], n_periods: int) -> tuple[np.ndarray, np.ndarray]:
