@@ -99,3 +99,22 @@ def test_abs_pulse_is_the_step_minus_its_shift(n_kernel, period):
     pr = PulseResponse(np.arange(n_kernel) * 1.0, g, 1, 0, period, 2, "y")
     shifted = np.concatenate([np.zeros(min(period, n_kernel)), g[0, :max(n_kernel - period, 0)]])
     np.testing.assert_array_equal(pr.abs_pulse(0), np.abs(g[0] - shifted))  # same subtractions: exact
+
+
+def test_many_channels_rows_match_simulated_pulses():
+    # 12 inputs exceed the 10-sample block of a 0.1 s period at dt = 0.01 s, so the step
+    # responses come from the output side (C A^k rows); the rows must still be the simulated
+    # unit pulses, to round-off of the 1-norm of the kernels (1e-12 absolute here).
+    import control as ct
+    from controllers import ClosedLoop
+
+    rng = np.random.default_rng(12)
+    A = -np.diag(rng.uniform(0.5, 3.0, 6)) + 0.3 * rng.standard_normal((6, 6))
+    names = [f"w{i}" for i in range(12)]
+    sys_ = ct.ss(A, rng.standard_normal((6, 12)), rng.standard_normal((1, 6)), 0.0, inputs=names, outputs=["df"])
+    many = ClosedLoop("many", sys_, DT)
+    assert many.stable
+    grid = PeriodGrid(0.5, 1.5, 0.1)
+    joint = JointSet(tuple(BudgetSet(nm, grid, 0.0, -1.0, 1.0) for nm in names))
+    pr = pulse_response(many, joint, "df")
+    np.testing.assert_allclose(pr.matrix, _dense(many, joint, 1.5), rtol=0, atol=1e-12)
