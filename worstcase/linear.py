@@ -36,6 +36,7 @@ import numpy as np
 from worstcase.sets import JOINT_GROUP, InequalityForm, InfeasibleSetError, JointSet
 
 __all__ = [
+    "HIGHS_OPTIONS",
     "LP_SOLVERS",
     "SOLVER_OPTIONS",
     "LinearMaximizer",
@@ -58,6 +59,17 @@ LP_SOLVERS = ("CLARABEL", "HIGHS")
 default; HiGHS (dual simplex, through highspy, installed with cvxpy) re-solves from the last
 optimal basis when only the objective changes: 8× faster per LP than Clarabel on 50 channels ×
 190 periods with a per-period budget across channels (38 ms vs 310 ms, measured)."""
+
+
+HIGHS_OPTIONS: dict[str, float] = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+"""HiGHS settings for the worst-case LP. Its defaults (1e-7) are absolute: on rows of order
+0.01 with boxes of ±0.01 p.u. the returned vertex and multipliers were 1e-5 relative from
+optimal, so every dual bound exceeded a 1e-6 gap and nearly every row needed its own LP
+(3 185 of 3 800 on 2 channels × 190 periods with a per-period budget)."""
+
+
+HIGHS_DEFAULT_TOLERANCE = 1e-7
+"""HiGHS's own default feasibility tolerances, the fallback when the tight ones stall."""
 
 
 class SolverError(RuntimeError):
@@ -340,6 +352,8 @@ class _HighsModel:
 
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
+        for key, value in HIGHS_OPTIONS.items():
+            h.setOptionValue(key, value)
         lp = highspy.HighsLp()
         G = f.G.tocsc()
         lp.num_col_, lp.num_row_ = f.n_z, G.shape[0]
@@ -354,6 +368,21 @@ class _HighsModel:
         self._h, self._n_z = h, f.n_z
         self._cols = np.arange(f.n_x, dtype=np.int32)
 
+    @staticmethod
+    def _retry(h, highspy):
+        h.clearSolver()
+        h.run()
+        status = h.getModelStatus()
+        if status == highspy.HighsModelStatus.kOptimal:
+            return status
+        for key in HIGHS_OPTIONS:
+            h.setOptionValue(key, HIGHS_DEFAULT_TOLERANCE)
+        h.clearSolver()
+        h.run()
+        for key, value in HIGHS_OPTIONS.items():
+            h.setOptionValue(key, value)
+        return h.getModelStatus()
+
     def solve(self, cvec: np.ndarray, joint: JointSet) -> tuple[np.ndarray, np.ndarray, str]:
         """Optimal z, the multipliers y ≥ 0 of G z ≤ h, and the status (``"optimal"``)."""
         import highspy
@@ -362,6 +391,11 @@ class _HighsModel:
         h.changeColsCost(self._cols.size, self._cols, cvec)
         h.run()
         status = h.getModelStatus()
+        if status not in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
+            # The tight tolerances can stall from a warm basis (status "unknown"): solve this
+            # objective again from scratch, then with HiGHS's defaults. The bound is certified
+            # from the multipliers whatever the accuracy, so a looser solve only widens it.
+            status = self._retry(h, highspy)
         if status == highspy.HighsModelStatus.kInfeasible:
             joint.feasibility()  # raises InfeasibleSetError naming the groups
             raise SolverError("solver='HIGHS' status='infeasible', but the elastic LP finds the set "
