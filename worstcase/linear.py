@@ -164,16 +164,24 @@ def _rounding_margin(terms: np.ndarray) -> float:
     return 2.0 * (n + 1) * _EPS * math.fsum(np.abs(terms).tolist())
 
 
+def _certificate_parts(form: InequalityForm) -> tuple:
+    """Gᵀ, |G|ᵀ and the most nonzeros of a column of G: what every certificate of one LP needs."""
+    # Each entry of Gᵀy is a dot product of at most k + 1 terms.
+    k = int(np.max(np.diff(form.G.tocsc().indptr))) if form.G.shape[0] else 0
+    return form.G.T, abs(form.G).T, k
+
+
 def _certified_bound(
-    form: InequalityForm, cz: np.ndarray, y: np.ndarray
+    form: InequalityForm, cz: np.ndarray, y: np.ndarray, parts: tuple | None = None
 ) -> float:
     """Weak-duality bound ``h^T y + sum max(r lo, r hi)`` with ``r = c - G^T y``, widened
-    by a floating-point error bound so that the returned float is >= the exact value."""
+    by a floating-point error bound so that the returned float is >= the exact value.
+    ``parts``: :func:`_certificate_parts` of ``form``, when many bounds share it."""
     y = np.maximum(y, 0.0)  # any y >= 0 is a valid multiplier; solver noise can be < 0
-    r = cz - form.G.T @ y
+    g_t, abs_g_t, k = _certificate_parts(form) if parts is None else parts
+    r = cz - g_t @ y
     # Error of the computed residual: each entry is a dot product of at most k + 1 terms.
-    k = int(np.max(np.diff(form.G.tocsc().indptr))) if form.G.shape[0] else 0
-    r_err = (k + 2) * _EPS * (np.abs(cz) + abs(form.G).T @ y)
+    r_err = (k + 2) * _EPS * (np.abs(cz) + abs_g_t @ y)
     terms = np.concatenate([form.h * y, _box_term(r, form.lo, form.hi)])
     widen = r_err * np.maximum(np.abs(form.lo), np.abs(form.hi))
     return math.fsum(terms.tolist()) + _rounding_margin(terms) + math.fsum(widen.tolist()) * (
@@ -214,7 +222,7 @@ class LinearMaximizer:
     >>> worst = [lm.solve(c_t) for c_t in impulse_rows]       # doctest: +SKIP
     """
 
-    __slots__ = ("_c", "_free", "_highs", "_ineq", "_problem", "_z", "form", "joint", "solver")
+    __slots__ = ("_c", "_cert", "_free", "_highs", "_ineq", "_problem", "_z", "form", "joint", "solver")
 
     def __init__(self, joint: JointSet, solver: str = "CLARABEL") -> None:
         if not isinstance(joint, JointSet):
@@ -226,6 +234,7 @@ class LinearMaximizer:
         self.form = joint.inequality_form()
         _require_finite_box(self.form, joint)
         f = self.form
+        self._cert = _certificate_parts(f)
         self._highs = _HighsModel(f) if solver == "HIGHS" else None
         if self._highs is not None:
             self._c = self._z = self._ineq = self._problem = None
@@ -314,7 +323,7 @@ class LinearMaximizer:
         cz = np.concatenate([cvec, np.zeros(f.n_z - f.n_x)])
         # Both are valid bounds; the box one wins when c is ~0 and the solver's multipliers
         # are pure noise (interior-point duals never vanish exactly).
-        bound = min(_certified_bound(f, cz, y), upper_bound_box(self.joint, cvec))
+        bound = min(_certified_bound(f, cz, y, self._cert), upper_bound_box(self.joint, cvec))
         return LinearWorstCase(
             value=float(cvec @ x),
             x=self.joint.split(x),
