@@ -197,3 +197,18 @@ def test_coupled_set_closes_exactly_with_highs(loop):
         worst_peak(loop, joint, lp_solver="GLPK")
     with pytest.raises(ValueError, match="lp_budget=0"):
         worst_peak(loop, joint, lp_budget=0)
+
+
+def test_period_shift_maps_per_period_rows():
+    # |x_1,t + x_2,t| ≤ 0.05 on 4 periods: rows 0..3 (upper), 4..7 (lower). Moving a multiplier one
+    # period later sends row t to t + 1 within each side; the last period's has no image and drops.
+    from worstcase import PeriodShift, SumLimit, coupled
+
+    grid = PeriodGrid(1.0, 1.4, 0.1)
+    joint = coupled([BudgetSet(nm, grid, 0.0, -0.1, 0.1) for nm in ("dP_pv", "dP_L")],
+                    [SumLimit(("dP_pv", "dP_L"), -0.05, 0.05)])
+    shift = PeriodShift(joint.inequality_form(), joint.n_periods)
+    np.testing.assert_array_equal(shift.later, [1, 2, 3, -1, 5, 6, 7, -1])
+    y = np.arange(1.0, 9.0)
+    np.testing.assert_array_equal(shift.moved(y, 1), [0, 1, 2, 3, 0, 5, 6, 7])
+    np.testing.assert_array_equal(shift.moved(y, -1), [2, 3, 4, 0, 6, 7, 8, 0])

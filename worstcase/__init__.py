@@ -7,7 +7,7 @@ from .energy import ENERGY_OBJECTIVES, EnergyLowerBound, worst_energy
 from .gain import PEAK_GAIN_RTOL, PeakGain, peak_gain
 from .linear import LP_SOLVERS, LinearMaximizer, LinearWorstCase, SolverError, maximize_closed_form, maximize_lp, upper_bound_box
 from .objectives import OBJECTIVE_REGISTRY, Objective, objective, objective_names, register
-from .peak import (GAP_RTOL, LP_BUDGET, OBJECTIVES, RowMaximum, VerificationError, WorstCase, maximize_rows, worst_case,
+from .peak import (GAP_RTOL, LP_BUDGET, OBJECTIVES, PeriodShift, RowMaximum, VerificationError, WorstCase, maximize_rows, worst_case,
                    lp_solver_for, output_names, worst_functional, worst_nadir, worst_peak, worst_rocof)
 from .response import PulseResponse, pulse_response, to_inputs
 from .sets import BudgetSet, InfeasibleSetError, JointSet, PeriodGrid, SetDefinitionError
@@ -15,7 +15,7 @@ from .sets import BudgetSet, InfeasibleSetError, JointSet, PeriodGrid, SetDefini
 __all__ = [
     "PeriodGrid", "BudgetSet", "JointSet", "InfeasibleSetError", "SetDefinitionError",
     "Coupling", "SumLimit", "MoveTogether", "coupled",
-    "LP_SOLVERS", "lp_solver_for", "output_names",
+    "LP_SOLVERS", "lp_solver_for", "output_names", "PeriodShift",
     "LinearMaximizer", "LinearWorstCase", "SolverError", "maximize_lp", "maximize_closed_form", "upper_bound_box",
     "PulseResponse", "pulse_response", "to_inputs",
     "WorstCase", "RowMaximum", "VerificationError", "maximize_rows", "worst_case", "worst_peak", "worst_nadir", "worst_rocof",

@@ -44,7 +44,7 @@ from .sets import JointSet, PeriodGrid
 
 __all__ = ["WorstCase", "VerificationError", "worst_case", "worst_peak", "worst_nadir", "worst_rocof",
            "worst_functional", "maximize_rows", "RowMaximum", "OBJECTIVES", "GAP_RTOL", "LP_BUDGET",
-           "lp_solver_for", "output_names"]
+           "lp_solver_for", "output_names", "PeriodShift"]
 
 OBJECTIVES = ("peak", "nadir", "rocof")
 """The peak-type objectives of :func:`worst_peak`, :func:`worst_nadir`, :func:`worst_rocof`
@@ -506,6 +506,8 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
     """
     lm = LinearMaximizer(joint, lp_solver)
     ub = src.relaxation_bound(joint)
+    shift = PeriodShift(lm.form, joint.n_periods) if lp_solver == "HIGHS" and isinstance(src, _ToeplitzRows) \
+        else None
     # TV sets: after the first LP, one Lagrangian bound per row and TV budget (exact for the LP).
     lagrange = (joint.A is None and any(ch.total_variation is not None for ch in joint.channels)
                 and all(tv_lagrangian_applies(ch) for ch in joint.channels))
@@ -558,6 +560,8 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
             for part in np.array_split(rest, max(1, -(-rest.size // _chunk_rows(joint)))):
                 if part.size:
                     ub[part] = np.minimum(ub[part], _dual_bounds(lm.form, src.take(part), res.dual))
+            if shift is not None and shift.applies():
+                _close_shifted(lm.form, shift, src, ub, open_rows, i, res.dual, threshold)
     if phase is not None and best is not None:
         # Polish the certificate: the rows closed by the gap test, down to the best value.
         phase.tighten(ub, ~solved, best_value)
@@ -571,6 +575,73 @@ def _lp_search(joint: JointSet, src, start: float, gap_rtol: float,
         status = "gap_limited"
     return RowMaximum(i, best_value, certificate, res.stacked, "lp", status, n_solved,
                       time.perf_counter() - start, lm.solver)
+
+
+class PeriodShift:
+    """Multipliers of one LP moved by whole periods, to bound the rows one period later or earlier.
+
+    Toeplitz rows are time invariant: row k + p is row k moved one period later (up to the
+    decayed oldest period). When a constraint row moved one period later is again a row of
+    ``G z ≤ h`` with the same right-hand side (per-period couplings, boxes, ramps), the LP's
+    multipliers moved the same way are nearly optimal for the later row; rows without an
+    image lose their multiplier (any y ≥ 0 is valid, so every bound stays certified)."""
+
+    def __init__(self, form, n_periods: int) -> None:
+        G = form.G.tocsr()
+        n = n_periods
+        self.n_rows = G.shape[0]
+        self.later = np.full(self.n_rows, -1)
+        if form.n_z != form.n_x:  # auxiliaries (TV) have no period structure here
+            return
+        keys = {}
+        rows = []
+        for r in range(G.shape[0]):
+            cols, vals = G.indices[G.indptr[r]:G.indptr[r + 1]], G.data[G.indptr[r]:G.indptr[r + 1]]
+            order = np.argsort(cols)
+            rows.append((cols[order], vals[order], form.h[r]))
+            keys[(cols[order].tobytes(), vals[order].tobytes(), float(form.h[r]))] = r
+        for r, (cols, vals, hr) in enumerate(rows):
+            if cols.size and np.all(cols % n < n - 1):
+                self.later[r] = keys.get(((cols + 1).tobytes(), vals.tobytes(), float(hr)), -1)
+
+    def applies(self) -> bool:
+        return bool(np.any(self.later >= 0))
+
+    def moved(self, y: np.ndarray, d: int) -> np.ndarray:
+        """y moved ``d`` periods later (d < 0: earlier)."""
+        out = y
+        for _ in range(abs(d)):
+            nxt = np.zeros_like(out)
+            ok = self.later >= 0
+            if d > 0:
+                nxt[self.later[ok]] = out[ok]
+            else:
+                nxt[ok] = out[self.later[ok]]
+            out = nxt
+        return out
+
+
+def _close_shifted(form, shift: PeriodShift, src, ub: np.ndarray, open_rows: np.ndarray, i: int, y: np.ndarray,
+                   threshold: float) -> None:
+    """Bound the open rows whole periods after and before the solved row ``i`` by its moved
+    multipliers (:class:`PeriodShift`), walking while each step closes its row."""
+    pr = src.pr
+    block, p = pr.n_rows, pr.period
+    first, last = (i // block) * block, (i // block + 1) * block
+    for step in (1, -1):
+        d, y_d = 0, y
+        while True:
+            d += step
+            j = i + d * p
+            if not first <= j < last:
+                break
+            y_d = shift.moved(y_d, step)
+            if not open_rows[j]:
+                continue
+            ub[j] = min(ub[j], float(_dual_bounds(form, src.take(np.array([j])), y_d)[0]))
+            if ub[j] > threshold:
+                break
+            open_rows[j] = False
 
 
 def _tv_seeds(joint: JointSet, form, y: np.ndarray) -> dict[int, list]:
