@@ -11,7 +11,10 @@ The worst case is max over rows r of max_{x ∈ U} r·x, found by
   duality, h·y + Σ max(r_i lo_i, r_i hi_i) with r = row − Gᵀy, and neighbouring samples
   have nearly equal rows, so a few LPs certify all others. The search stops when no
   unsolved row's bound exceeds the best value; the largest remaining bound is the
-  certificate.
+  certificate. Sets coupled across channels use HiGHS (one warm-started model, see
+  :func:`lp_solver_for`), and each LP's multipliers moved by whole periods
+  (:class:`PeriodShift`) also bound the rows whole periods later and earlier: late sample
+  times of a long grid have nearly equal worst values, which only a time-shifted dual closes.
 
 The rows are never stored as a matrix: for a loop they are the Toeplitz rows of a
 :class:`~worstcase.response.PulseResponse`, whose box bound at every sample costs a few
