@@ -31,6 +31,8 @@ from controllers import ControllerError, FilterOrderError
 from ._kind_registry import CAMPAIGN_KINDS, kind_handler, register_kind
 from ._values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
+from .channel_results import channel_tables
+from .channels import check_channel_source
 from .controller_spec import parse_controller
 from .grid import check_grid_path, parse_grid
 from .loop_spec import parse_loop
@@ -41,7 +43,8 @@ from .plant_spec import PLANT_PRESETS, PlantSpec, parse_plant
 from .scenarios import CLOSED_LOOP_ROW, TIMING_COLUMNS, ChunkResult, Design, closed_loop, designs, plan, run_chunk
 from .settings import PaperSettings, parse_settings
 from .sizing import SECONDS_PER_ROW, SizeEstimate, item_seconds, paper_estimate, paper_table_seconds, sweep_estimate
-from .sources import ZETAS, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource, parse_source
+from .sources import (ZETAS, ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource,
+                      parse_source)
 from .store import StoreError, order_columns
 from .stress import margins_table
 from .user_models import load_plant_model
@@ -405,6 +408,12 @@ class SweepKind(CampaignKind):
                 if s.set_horizon > spec.loop.horizon:
                     raise SpecError(f"must be <= loop.horizon={spec.loop.horizon!r}", key=f"{key}.set_horizon",
                                     value=s.set_horizon)
+            if isinstance(s, ChannelWorstCase):
+                check_channel_source(s, spec, ptype, key)
+                continue
+            if spec.plant.model is not None and "df" not in ptype.outputs:
+                raise SpecError(f"analyses df, which this model does not have (outputs {', '.join(ptype.outputs)}); "
+                                "use a type='channels' source naming its outputs", key=f"{key}.type", value=s.type)
             if isinstance(s, InputWorstCase):
                 if s.input not in inputs:
                     raise SpecError(f"is not an input of the {ptype.name} loop; {hint(s.input, inputs)}",
@@ -467,6 +476,9 @@ class SweepKind(CampaignKind):
         for name, frame in self.extra_tables(spec, results).items():
             store.write_table(name, frame)
             files.append(name)
+        for name, frame in channel_tables(plan.detail, store).items():
+            store.write_table(name, frame)
+            files.append(name)
         if spec.output.traces:
             files += _merge_traces(plan.detail, store)
         return tuple(files)
@@ -524,6 +536,8 @@ def _plant_dict(plant: PlantSpec) -> dict[str, Any]:
 
 
 def _source_dict(s: Source) -> dict[str, Any]:
+    if isinstance(s, ChannelWorstCase):
+        return s.to_dict()
     d: dict[str, Any] = {"name": s.name, "type": s.type}
     for f in fields(s):
         if f.name in ("name", "amplitudes"):

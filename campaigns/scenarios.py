@@ -62,10 +62,12 @@ from controllers import (
 
 from ._values import SpecError
 from .campaign_spec import CampaignSpec
+from .channel_results import worst_over_channels
+from .channels import joint_set
 from .controller_spec import ControllerSpec
 from .loop_spec import LoopSpec
 from .plant_spec import PlantSpec
-from .sources import InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
+from .sources import ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
 from .stress import margin
 
 __all__ = [
@@ -463,23 +465,9 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
     ζ → 1 ± k·|ζ − 1|, ramp and total-variation limits × k. The set of deviations is then
     k·S, so the worst peak is k times the worst peak over S (see :mod:`campaigns.stress`).
     """
-    # worstcase pulls in cvxpy: imported only where a worst case is actually computed.
-    from worstcase import BudgetSet, JointSet, PeriodGrid
-
+    # The paper's set is one instance of the channels' sets: dP_pv and dP_L, no coupling.
     k = source.scale if scale is None else scale
-    grid = PeriodGrid(t0=source.t0, horizon=source.set_horizon, tau=source.tau)
-    z = source.zetas(k)
-    channels = []
-    for ch, name, f in (("pv", "dP_pv", source.forecast_pv), ("load", "dP_L", source.forecast_load)):
-        lo, hi = z[f"zeta_l_{ch}"], z[f"zeta_u_{ch}"]
-        if source.set == "box":
-            channels.append(BudgetSet(name, grid, forecast=f, p_min=lo * f, p_max=hi * f))
-            continue
-        ramp, tv = getattr(source, f"ramp_{ch}"), getattr(source, f"tv_{ch}")
-        channels.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
-                                        ramp=None if ramp is None else k * ramp,
-                                        total_variation=None if tv is None else k * tv))
-    return JointSet(tuple(channels))
+    return joint_set(source.channel_sets(), tau=source.tau, t0=source.t0, set_horizon=source.set_horizon, scale=k)
 
 
 def input_worst_case_set(source: InputWorstCase, scale: float | None = None):
@@ -500,7 +488,7 @@ def input_worst_case_set(source: InputWorstCase, scale: float | None = None):
                                      p_max=p_max, ramp=ramp),))
 
 
-def _worst_columns(src: WorstCaseSource | InputWorstCase) -> tuple[str, str]:
+def _worst_columns(src: WorstCaseSource | InputWorstCase | ChannelWorstCase) -> tuple[str, str]:
     """Result columns of a worst-case source's value and certificate.
 
     The peak keeps ``df_max`` (PV/load sets, |Δf| [Hz]) or ``peak`` (an input's set) and
@@ -522,17 +510,22 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
     src = item.scenario.source
     horizon = item.scenario.loop.horizon
     pv_load = isinstance(src, WorstCaseSource)
-    joint, output = (worst_case_set(src), "df") if pv_load else (input_worst_case_set(src), src.output)
-    wc = worst_case(loop, joint, src.objective, output=output, horizon=horizon)
-    value_col, bound_col = _worst_columns(src)
-    row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
-           "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
+    traces = {}
+    if isinstance(src, ChannelWorstCase):
+        row, wc, traces = worst_over_channels(loop, item, _worst_columns(src))
+        outputs = src.outputs
+    else:
+        joint, output = (worst_case_set(src), "df") if pv_load else (input_worst_case_set(src), src.output)
+        wc = worst_case(loop, joint, src.objective, output=output, horizon=horizon)
+        value_col, bound_col = _worst_columns(src)
+        row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
+               "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
+        outputs = (output,)
     if ctx.limit is not None and pv_load and src.objective == "peak":
         row["margin"] = margin(wc.value, ctx.limit, src.scale)
-    traces = {}
     if ctx.traces:
-        r = simulate(loop, wc.inputs, horizon, (output,))
-        cols = {f"{item.design.name}:{output}": r[output][0]}
+        r = simulate(loop, wc.inputs, horizon, outputs)
+        cols = {f"{item.design.name}:{o}": r[o][0] for o in outputs}
         for name, pc in wc.inputs.items():
             cols[f"{item.design.name}:{name}"] = pc.samples(loop.dt, r.t.size)[0]
         traces[item.id] = _trace(r.t, ctx.trace_every, loop.dt, cols)
@@ -544,7 +537,7 @@ def _describe(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> dic
     src = s.source
     row = {"campaign": ctx.campaign, "case": src.name, "scenario": s.id, "controller": item.design.name,
            "seq": item.seq, "item": item.id, "source": src.type,
-           "set": src.set if isinstance(src, (WorstCaseSource, InputWorstCase)) else (
+           "set": src.set if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)) else (
                "step" if isinstance(src, StepSource) else "noise"),
            "delay": s.loop.delay}
     row.update(dict(item.labels))
@@ -560,7 +553,7 @@ def _describe(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> dic
 
 def _nan_metrics(item: Item, ctx: ChunkContext) -> dict:
     src = item.scenario.source
-    if isinstance(src, (WorstCaseSource, InputWorstCase)):
+    if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)):
         out = {k: math.nan for k in (*_worst_columns(src), "peak_time", "solve_s")}
         out |= {"method": "", "status": "unstable"}
         if ctx.limit is not None and isinstance(src, WorstCaseSource) and src.objective == "peak":
@@ -592,7 +585,7 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
             batches: dict[tuple, list[Item]] = {}
             for it in members:
                 src = it.scenario.source
-                if isinstance(src, (WorstCaseSource, InputWorstCase)):
+                if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)):
                     metrics[it.id], tr = _worst(loop, it, ctx)
                     traces.update(tr)
                     continue

@@ -21,7 +21,7 @@ from ._kind_registry import kind_handler
 from ._values import SpecError, format_bytes, number
 from .campaign_spec import CampaignSpec
 from .loop_spec import LOOP_BYTES_PER_STATE_SQUARED, check_delay_states
-from .sources import InputWorstCase, NoiseSource, WorstCaseSource
+from .sources import ChannelWorstCase, InputWorstCase, NoiseSource, WorstCaseSource
 
 __all__ = [
     "BASE_BYTES",
@@ -85,6 +85,13 @@ _MEMORY_RE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([kmgt]?)(?:i?b)?\
 _LOOP_DT, _LOOP_HORIZON, _CHUNK = 1e-3, 30.0, 32
 _TABLE3_SEARCHES = 2 * 16 * 5  # 2 loops x 16 tests x (4 sets + the LP check of the box)
 _WORST_CASE_CHANNELS = {WorstCaseSource: 2, InputWorstCase: 1}
+
+
+def _search_channels(source) -> int | None:
+    """Channels one worst-case search of ``source`` costs as (a channels source: channels x outputs searched)."""
+    if isinstance(source, ChannelWorstCase):
+        return len(source.channels) * len(source.outputs)
+    return _WORST_CASE_CHANNELS.get(type(source))
 """Worst-case source type → channels of its set (PV and load; one loop input)."""
 
 
@@ -208,7 +215,7 @@ def sweep_estimate(spec: CampaignSpec, workers: int) -> SizeEstimate:
             replicates += r
             continue
         replicates += 1
-        channels = _WORST_CASE_CHANNELS.get(type(s))
+        channels = _search_channels(s)
         if channels is None:  # steps (and, until costed here, a new source type): simulated rows
             continue
         periods, wc_key = _worst_case_periods(spec, s)
@@ -294,7 +301,7 @@ def item_seconds(item) -> float:
     """
     sc = item.scenario
     samples = sc.loop.horizon / sc.loop.dt + 1
-    channels = _WORST_CASE_CHANNELS.get(type(sc.source))
+    channels = _search_channels(sc.source)
     if channels is None:
         return SECONDS_PER_ROW + samples * SECONDS_PER_SAMPLE
     periods = (sc.source.set_horizon - sc.source.t0) / sc.source.tau

@@ -8,10 +8,12 @@ from typing import ClassVar
 
 from ._values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
                       optional, positive, string)
+from .channels import ChannelSet, ChannelWorstCase, parse_channel_source
 from .reference import paper_tables
 
-__all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "InputWorstCase", "NoiseSource",
-           "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets"]
+__all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "ChannelWorstCase", "InputWorstCase",
+           "NoiseSource", "Source", "StepSource", "WorstCaseSource", "check_periods", "parse_source", "table3_budgets",
+           "worst_objective"]
 
 WORSTCASE_SETS = ("box", "budget", "ramp", "tv")
 """Worst-case sets: box only; box + budget (the paper's set); + ramp limit; + total-variation budget."""
@@ -135,8 +137,9 @@ class NoiseSource:
 ZETAS = ("zeta_l_pv", "zeta_u_pv", "zeta_l_load", "zeta_u_load")
 
 
-def _check_periods(src) -> None:
-    """tau, set_horizon, scale > 0, t0 >= 0, and whole periods from t0 to set_horizon."""
+def check_periods(src) -> None:
+    """Check a worst-case source's periods in place: tau, set_horizon, scale > 0, t0 >= 0, whole periods from t0 to
+    set_horizon (shared by every worst-case source)."""
     for k in ("tau", "set_horizon", "scale"):
         object.__setattr__(src, k, positive(k, getattr(src, k)))
     object.__setattr__(src, "t0", nonnegative("t0", src.t0))
@@ -232,7 +235,7 @@ class WorstCaseSource:
                                 key=f"zeta_l_{ch}", value=lo)
         for k in ("forecast_pv", "forecast_load"):
             object.__setattr__(self, k, positive(k, getattr(self, k)))
-        _check_periods(self)
+        check_periods(self)
         for k in ("ramp_pv", "ramp_load", "tv_pv", "tv_load"):
             object.__setattr__(self, k, optional(nonnegative, k, getattr(self, k)))
         need = {"ramp": ("ramp_pv", "ramp_load"), "tv": ("tv_pv", "tv_load")}
@@ -256,6 +259,20 @@ class WorstCaseSource:
         """The four ζ at deviation scale k (default ``self.scale``): ζ → 1 ± k·|ζ − 1|."""
         k = self.scale if scale is None else scale
         return {z: 1.0 + k * (getattr(self, z) - 1.0) for z in ZETAS}
+
+    def channel_sets(self) -> tuple[ChannelSet, ChannelSet]:
+        """The paper's two channels ``dP_pv`` and ``dP_L`` as :class:`~campaigns.channels.ChannelSet` (ratio form).
+
+        A channel takes ``set = "ramp"`` or ``"tv"`` only when its own limit is given (the
+        other keeps the budget), as the paper's ramp set limits the PV ramp only.
+        """
+        out = []
+        for ch, name, f in (("pv", "dP_pv", self.forecast_pv), ("load", "dP_L", self.forecast_load)):
+            ramp, tv = getattr(self, f"ramp_{ch}"), getattr(self, f"tv_{ch}")
+            own = self.set if (ramp if self.set == "ramp" else tv if self.set == "tv" else 0) is not None else "budget"
+            out.append(ChannelSet(name, own, forecast=f, zeta_l=getattr(self, f"zeta_l_{ch}"),
+                                  zeta_u=getattr(self, f"zeta_u_{ch}"), ramp=ramp, tv=tv))
+        return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -339,7 +356,7 @@ class InputWorstCase:
                 raise SpecError(f"must {'not exceed' if k == 'box_l' else 'be at least'} the budget bound {z!r}",
                                 key=k, value=v)
             object.__setattr__(self, k, v)
-        _check_periods(self)
+        check_periods(self)
         object.__setattr__(self, "ramp", optional(nonnegative, "ramp", self.ramp))
         if (self.set == "ramp") != (self.ramp is not None):
             raise SpecError("ramp is needed with set='ramp' and only then", key="ramp", value=self.ramp)
@@ -360,8 +377,8 @@ def worst_objective(value: object) -> str:
     return choice("objective", value, peak_type_names())
 
 
-Source = StepSource | NoiseSource | WorstCaseSource | InputWorstCase
-SOURCE_TYPES = {c.type: c for c in (StepSource, NoiseSource, WorstCaseSource, InputWorstCase)}
+Source = StepSource | NoiseSource | WorstCaseSource | InputWorstCase | ChannelWorstCase
+SOURCE_TYPES = {c.type: c for c in (StepSource, NoiseSource, WorstCaseSource, InputWorstCase, ChannelWorstCase)}
 
 
 def parse_source(i: int, t: dict, inputs: tuple[str, ...]) -> Source:
@@ -371,6 +388,8 @@ def parse_source(i: int, t: dict, inputs: tuple[str, ...]) -> Source:
     if stype is None:
         raise SpecError(f"is required ({', '.join(SOURCE_TYPES)})", key=f"{prefix}.type", value=None)
     cls = SOURCE_TYPES[choice(f"{prefix}.type", stype, tuple(SOURCE_TYPES))]
+    if cls is ChannelWorstCase:
+        return parse_channel_source(t, prefix)
     stepped = cls in (StepSource, NoiseSource)  # these take step amplitudes keyed by loop input
     allowed = cls.KEYS + (inputs if stepped else ())
     check_keys(t, allowed, f"{prefix}.")

@@ -62,10 +62,17 @@ from controllers import (DOBC, ClosedLoop, ControllerError, PlantType, QFilter, 
 from ._values import SpecError
 from .model_files import file_signature, import_root, model_file_hashes, module_sources
 
-__all__ = ["HARNESS_SIGNALS", "MODEL_SUFFIXES", "LoadedModel", "load_plant_model"]
+__all__ = ["HARNESS_SIGNALS", "HARNESS_UNITS", "MODEL_SUFFIXES", "UNIT_NOT_GIVEN", "LoadedModel", "import_function",
+           "load_plant_model", "run_user_code"]
 
 HARNESS_SIGNALS = ("dP_pv", "dP_L", "df", "u")
 """Harness names a model's signals map to: PV and load disturbances [p.u.], Δf [Hz], control input u."""
+
+HARNESS_UNITS = {"dP_pv": "p.u.", "dP_L": "p.u.", "df": "Hz", "u": "p.u."}
+"""Units of the harness's signals."""
+
+UNIT_NOT_GIVEN = "unit not given"
+"""The unit of a signal the model does not give one for."""
 
 MODEL_SUFFIXES = (".npz", ".mat")
 """Model files read as A, B, C, D (+ dt, inputs, outputs)."""
@@ -79,7 +86,10 @@ class LoadedModel:
 
     ``files`` are the files the model loaded, as ``(path, sha256)`` sorted by path
     (:func:`campaigns.model_files.model_file_hashes`); ``paths`` the same files on disk and
-    ``signature`` what ``os.stat`` said of them when they were read.
+    ``signature`` what ``os.stat`` said of them when they were read. ``units`` maps every
+    input and output name to its unit: the model function's ``units`` attribute (a mapping
+    or a function of the name, e.g. ``examples.andes_grid.signal_units``), the harness's
+    units (:data:`HARNESS_UNITS`), else :data:`UNIT_NOT_GIVEN`.
     """
 
     system: ct.StateSpace
@@ -88,6 +98,11 @@ class LoadedModel:
     files: tuple[tuple[str, str], ...] = ()
     paths: tuple[Path, ...] = ()
     signature: tuple = ()
+    units: tuple[tuple[str, str], ...] = ()
+
+    def unit(self, name: str) -> str:
+        """The unit of signal ``name`` (:data:`UNIT_NOT_GIVEN` when the model gives none)."""
+        return dict(self.units).get(name, UNIT_NOT_GIVEN)
 
     @property
     def closed(self) -> bool:
@@ -186,6 +201,40 @@ def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes]
     if not callable(fn):
         raise SpecError(f"module {module!r} has no function {func!r}", key=key, value=ref)
     return fn, sources, root
+
+
+def import_function(ref: str, key: str, base_dir: str):
+    """The function ``"package.module:function"`` names, imported as a model is (the spec's folder on the path).
+
+    Raises
+    ------
+    SpecError
+        A malformed reference, a module that cannot be imported, or no such function (naming ``key``).
+    """
+    return _import(ref, key, base_dir)[0]
+
+
+def run_user_code(what: str, key: str, ref: str):
+    """Context in which user code runs: whatever it raises or exits with becomes one :class:`SpecError` line
+    (except ``TypeError``/``ValueError``, which the caller words itself)."""
+    return _user_code(what, key, ref)
+
+
+def _units(fn, system: ct.StateSpace) -> tuple[tuple[str, str], ...]:
+    """Every signal's unit: the model function's ``units`` (mapping or callable), else the harness's."""
+    given = getattr(fn, "units", None)
+    out = {}
+    for name in (*system.input_labels, *system.output_labels):
+        unit = None
+        if callable(given):
+            try:
+                unit = given(name)
+            except (KeyError, ValueError):
+                unit = None
+        elif isinstance(given, dict):
+            unit = given.get(name)
+        out[name] = str(unit) if unit else HARNESS_UNITS.get(name, UNIT_NOT_GIVEN)
+    return tuple(sorted(out.items()))
 
 
 def _call(fn, ref: str, key: str, params: dict) -> ct.StateSpace:
@@ -296,7 +345,9 @@ def _model_type(system: ct.StateSpace, nominal) -> PlantType:
         return DOBC(QFilter(order, lam), nominal)
 
     outputs = tuple(o for o in system.output_labels if o != "y") + (() if closed else ("u",))
-    return PlantType("model", dict, {}, inputs, "df", 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed)
+    # Steps and noise analyse df; a closed loop without it is analysed by channels sources only.
+    output = "df" if "df" in system.output_labels else system.output_labels[0]
+    return PlantType("model", dict, {}, inputs, output, 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed)
 
 
 @lru_cache(maxsize=32)
@@ -322,7 +373,8 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
         harness = next((h for h, _ in signals if f"signals.{h}=" in str(exc)), None)
         key = f"signals.{harness}" if harness else "signals"
         raise SpecError(str(exc).split(": ", 1)[-1], key=key, value=dict(signals).get(harness, dict(signals))) from None
-    if "df" not in system.output_labels:
+    if "df" not in system.output_labels and "u" in system.input_labels:
+        # An open plant is closed on df; a closed loop names its outputs itself (channels sources).
         raise SpecError(f"the model has no output 'df'; map one of {list(system.output_labels)} in [plant.signals]",
                         key="signals.df", value=None)
     if len(system.input_labels) - ("u" in system.input_labels) < 1:
@@ -332,7 +384,8 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
     signature += file_signature(tuple(paths[n_model:]))
     if nom is not None and relative_degree(nom) < 0:
         raise SpecError("the DOBC nominal model is improper", key="nominal", value=nominal or model)
-    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files), tuple(paths), signature)
+    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files), tuple(paths), signature,
+                       _units(fn, system))
 
 
 _GENERATION: dict[tuple, int] = {}

@@ -1,0 +1,90 @@
+"""Worst cases of channels sources: their results row, their long tables, and the replay.
+
+A channels source (:class:`~campaigns.channels.ChannelWorstCase`) gives one row of
+``results.csv`` per controller (the worst value over its outputs, the output that attains
+it, the certificate) and three long tables beside it, whatever the number of channels and
+outputs:
+
+* ``worst_outputs.csv`` — ``scenario, controller, item, case, output, unit, value, bound``:
+  every analysed output's worst value and certificate;
+* ``worst_channels.csv`` — ``scenario, controller, item, case, channel, unit, period,
+  t_start_s, t_end_s, deviation``: the worst disturbance of each channel per period;
+* ``replay.csv`` (a source with ``replay``) — ``scenario, controller, item, case, output, unit,
+  t, linear, replay``: the worst disturbance replayed in the source simulator beside the
+  linear prediction, every analysed output at every sample.
+
+Each worker stores them per item as trace frames of the chunk (named ``<item>-outputs``,
+``<item>-channels``, ``<item>-replay``), so the store checksums them and ``--resume`` reuses
+them; :func:`channel_tables` merges them when the run finishes.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from controllers import simulate
+
+from .channels import ChannelWorstCase, joint_set
+from .replay import replay_frame, run_replay
+from .user_models import HARNESS_UNITS, UNIT_NOT_GIVEN, load_plant_model
+
+__all__ = ["CHANNEL_TABLES", "channel_tables", "worst_over_channels"]
+
+CHANNEL_TABLES = {"outputs": "worst_outputs.csv", "channels": "worst_channels.csv", "replay": "replay.csv"}
+"""Per-item frame suffix → the long table it is merged into."""
+
+
+def worst_over_channels(loop, item, columns: tuple[str, str]):
+    """The worst case of a channels source's item: ``(row, WorstCase, frames)``.
+
+    ``columns`` names the row's value and bound; ``frames`` are the item's long frames
+    (module docstring), the replay's among them when the source names one.
+    """
+    from worstcase import worst_case
+
+    src: ChannelWorstCase = item.scenario.source
+    horizon = item.scenario.loop.horizon
+    joint = joint_set(src.channels, src.couplings, tau=src.tau, t0=src.t0, set_horizon=src.set_horizon,
+                      scale=src.scale)
+    wc = worst_case(loop, joint, src.objective, output=src.outputs, horizon=horizon)
+    value_col, bound_col = columns
+    row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
+           "output": str(wc.output), "method": str(wc.method), "status": str(wc.status),
+           "solve_s": float(wc.solve_time)}
+    frames = {f"{item.id}-outputs": pd.DataFrame(list(wc.by_output), columns=["output", "value", "bound"]),
+              f"{item.id}-channels": wc.to_frame().rename(columns={"deviation_pu": "deviation"})}
+    if src.replay is not None:
+        r = simulate(loop, wc.inputs, horizon, src.outputs)
+        trajectories = {name: pc.samples(loop.dt, r.t.size)[0] for name, pc in wc.inputs.items()}
+        plant = item.scenario.plant
+        replayed = run_replay(src.replay, f"sources.{src.name}.replay", plant.base_dir, dict(plant.parameters),
+                              r.t, trajectories, src.outputs)
+        frames[f"{item.id}-replay"] = replay_frame(r.t, {o: r[o][0] for o in src.outputs}, replayed)
+    return row, wc, frames
+
+
+def _unit_of(plant):
+    if plant.model is None:
+        return lambda name: HARNESS_UNITS.get(name, UNIT_NOT_GIVEN)
+    return load_plant_model(plant).unit
+
+
+def channel_tables(p, store) -> dict[str, pd.DataFrame]:
+    """The long tables of a finished plan's channels sources (:data:`CHANNEL_TABLES`; none without such a source)."""
+    parts: dict[str, list[pd.DataFrame]] = {}
+    for it in p.items:
+        if not isinstance(it.scenario.source, ChannelWorstCase):
+            continue
+        unit = _unit_of(it.scenario.plant)
+        ids = {"scenario": it.scenario.id, "controller": it.design.name, "item": it.id, "case": it.scenario.source.name}
+        for suffix, name in CHANNEL_TABLES.items():
+            frame = store.item_trace(f"{it.id}-{suffix}")
+            if frame is None:
+                continue
+            signal = "channel" if suffix == "channels" else "output"
+            frame.insert(0, "unit", frame[signal].map(unit))
+            frame.insert(0, signal, frame.pop(signal))
+            for k, v in reversed(ids.items()):
+                frame.insert(0, k, v)
+            parts.setdefault(name, []).append(frame)
+    return {name: pd.concat(frames, ignore_index=True) for name, frames in parts.items()}

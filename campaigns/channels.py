@@ -1,0 +1,429 @@
+"""``type = "channels"`` sources: the worst case over any number of named disturbance channels.
+
+A model declares its disturbance channels (its inputs other than ``u``) and its outputs by
+name (:attr:`campaigns.user_models.LoadedModel.units` gives their units). A channels source
+gives each channel it drives its own set, optional couplings across channels, and the
+outputs whose worst objective is sought (the worst over several is their maximum)::
+
+    [[sources]]
+    name = "loads"
+    type = "channels"
+    outputs = ["df_coi", "df_GENROU_1"]
+    tau = 0.1
+    t0 = 1.0
+    set_horizon = 20.0
+
+    [sources.channels.dP_PQ_0]        # deviation form: a box on P - P_f [channel unit]
+    set = "box"
+    lower = -0.05
+    upper = 0.05
+
+    [sources.channels.dP_PQ_1]        # ratio form: the paper's zeta x forecast
+    set = "budget"
+    forecast = 0.3
+    zeta_l = 0.8
+    zeta_u = 1.2
+
+    [[sources.couplings]]             # total load change at most 0.06 at every period
+    type = "sum"
+    channels = ["dP_PQ_0", "dP_PQ_1"]
+    upper = 0.06
+
+The sets are those of :class:`worstcase.BudgetSet`: ``box`` (per-period bounds), ``budget``
+(+ ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ), ``ramp`` (+ a ramp limit), ``tv`` (+ a total-variation budget);
+couplings are :class:`worstcase.SumLimit` (``type = "sum"``) and
+:class:`worstcase.MoveTogether` (``type = "together"``). Loop inputs the source does not
+name stay at zero. The paper's worst-case source (:class:`~campaigns.sources.WorstCaseSource`)
+is one instance: :meth:`~campaigns.sources.WorstCaseSource.channel_sets` gives its two
+channels ``dP_pv`` and ``dP_L`` and :func:`joint_set` builds its set.
+
+``replay = "module:function"`` names the source simulator: the campaign calls
+``function(t, trajectories, **plant.parameters)`` with the worst disturbance of each channel
+sampled at the loop's dt and stores its outputs beside the linear prediction
+(:mod:`campaigns.replay`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, replace
+from typing import ClassVar
+
+from ._values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, label,
+                      nonnegative, number, on_dt_grid, optional, string, table_of)
+
+__all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
+           "check_channel_source", "parse_channel_source"]
+
+CHANNEL_SETS = ("box", "budget", "ramp", "tv")
+"""A channel's set: box only; box + budget; + ramp limit; + total-variation budget (as the paper's sets)."""
+
+COUPLING_TYPES = ("sum", "together")
+"""Couplings across channels: summed deviation within limits; deviations within a spread of each other."""
+
+_REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelSet:
+    """The set of one disturbance channel, piecewise constant on the source's periods.
+
+    Two forms. Deviation form: ``lower <= P - P_f <= upper`` per period [channel unit]
+    (``set = "box"``, ``"ramp"`` or ``"tv"``; the budget is a ratio to the forecast, so
+    ``"budget"`` needs the ratio form). Ratio form (the paper's): ``forecast`` P_f and
+    ``zeta_l <= 1 <= zeta_u``, the box ζ·P_f per period (``box_l``, ``box_u`` widen it) and,
+    for ``budget``/``ramp``/``tv``, the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ.
+
+    Attributes
+    ----------
+    name : str
+        The channel: a loop input of the model.
+    set : str
+        One of :data:`CHANNEL_SETS`.
+    lower, upper : float or None
+        Deviation box [channel unit], ``lower <= 0 <= upper`` (deviation form).
+    forecast : float
+        P_f [channel unit], non-zero (ratio form; default 1).
+    zeta_l, zeta_u : float or None
+        Budget bounds [-] (ratio form).
+    box_l, box_u : float or None
+        Box bounds [-] × P_f, ``box_l <= zeta_l``, ``box_u >= zeta_u``; None: the budget bounds.
+    ramp : float or None
+        Ramp limit [channel unit/s] (``set = "ramp"`` only, and needed there).
+    tv : float or None
+        Total-variation budget [channel unit] (``set = "tv"`` only, and needed there).
+    """
+
+    name: str
+    set: str
+    lower: float | None = None
+    upper: float | None = None
+    forecast: float = 1.0
+    zeta_l: float | None = None
+    zeta_u: float | None = None
+    box_l: float | None = None
+    box_u: float | None = None
+    ramp: float | None = None
+    tv: float | None = None
+
+    KEYS: ClassVar[tuple[str, ...]] = ("set", "lower", "upper", "forecast", "zeta_l", "zeta_u", "box_l", "box_u",
+                                       "ramp", "tv")
+
+    def __post_init__(self) -> None:
+        if self.set is None:
+            raise SpecError(f"the channel has no set; give set = {' | '.join(CHANNEL_SETS)}", key="set", value=None)
+        choice("set", self.set, CHANNEL_SETS)
+        for k in ("lower", "upper", "zeta_l", "zeta_u", "box_l", "box_u"):
+            object.__setattr__(self, k, optional(number, k, getattr(self, k)))
+        object.__setattr__(self, "forecast", number("forecast", self.forecast))
+        for k in ("ramp", "tv"):
+            object.__setattr__(self, k, optional(nonnegative, k, getattr(self, k)))
+        deviation = self.lower is not None or self.upper is not None
+        ratio = any(getattr(self, k) is not None for k in ("zeta_l", "zeta_u", "box_l", "box_u"))
+        if deviation == ratio:
+            raise SpecError("give either lower and upper (a deviation box) or zeta_l and zeta_u (x forecast)",
+                            key="lower" if deviation else "zeta_l", value=self.lower if deviation else None)
+        if deviation:
+            self._check_deviation()
+        else:
+            self._check_ratio()
+        for k, s in (("ramp", "ramp"), ("tv", "tv")):
+            if (self.set == s) != (getattr(self, k) is not None):
+                raise SpecError(f"is needed with set={s!r} and only then", key=k, value=getattr(self, k))
+
+    def _check_deviation(self) -> None:
+        for k in ("lower", "upper"):
+            if getattr(self, k) is None:
+                raise SpecError("is required in the deviation form (lower and upper)", key=k, value=None)
+        if not self.lower <= 0.0 <= self.upper:
+            raise SpecError(f"must satisfy lower <= 0 <= upper={self.upper!r} (zero deviation is in the set)",
+                            key="lower", value=self.lower)
+        if self.set == "budget":
+            raise SpecError("a budget is a ratio to the forecast: give forecast, zeta_l and zeta_u", key="set",
+                            value=self.set)
+
+    def _check_ratio(self) -> None:
+        if self.forecast == 0:
+            raise SpecError("must be non-zero in the ratio form (the box is zeta * forecast)", key="forecast",
+                            value=self.forecast)
+        for k in ("zeta_l", "zeta_u"):
+            if getattr(self, k) is None:
+                raise SpecError("is required in the ratio form (zeta_l and zeta_u)", key=k, value=None)
+            nonnegative(k, getattr(self, k))
+        if not self.zeta_l <= 1.0 <= self.zeta_u:
+            raise SpecError("must satisfy zeta_l <= 1 <= zeta_u (the forecast is in the set)", key="zeta_l",
+                            value=self.zeta_l)
+        for k, z, ok in (("box_l", self.zeta_l, lambda v, z: v <= z), ("box_u", self.zeta_u, lambda v, z: v >= z)):
+            v = getattr(self, k)
+            if v is not None and not (nonnegative(k, v) >= 0 and ok(v, z)):
+                raise SpecError(f"must be {'at most' if k == 'box_l' else 'at least'} the budget bound {z!r}",
+                                key=k, value=v)
+
+    def budget_set(self, grid, scale: float = 1.0):
+        """The :class:`worstcase.BudgetSet` of this channel on ``grid`` at deviation scale k.
+
+        Every deviation limit scales by k: ζ → 1 + k·(ζ − 1), lower/upper, ramp and TV × k.
+        """
+        from worstcase import BudgetSet
+
+        k = scale
+        ramp = None if self.ramp is None else k * self.ramp
+        tv = None if self.tv is None else k * self.tv
+        if self.lower is not None:
+            return BudgetSet(self.name, grid, forecast=0.0, p_min=k * self.lower, p_max=k * self.upper, ramp=ramp,
+                             total_variation=tv)
+        f = self.forecast
+        lo, hi = (1.0 + k * (z - 1.0) for z in (self.zeta_l, self.zeta_u))
+        if self.box_l is None and self.box_u is None:
+            if self.set == "box":
+                return BudgetSet(self.name, grid, forecast=f, p_min=lo * f, p_max=hi * f)
+            return BudgetSet.paper(self.name, grid, forecast=f, zeta_l=lo, zeta_u=hi, ramp=ramp, total_variation=tv)
+        box_lo, box_hi = (1.0 + k * (z - 1.0) for z in (self.zeta_l if self.box_l is None else self.box_l,
+                                                          self.zeta_u if self.box_u is None else self.box_u))
+        p_min, p_max = sorted((box_lo * f, box_hi * f))
+        if self.set == "box":
+            return BudgetSet(self.name, grid, forecast=f, p_min=p_min, p_max=p_max)
+        return BudgetSet.paper(self.name, grid, forecast=f, zeta_l=lo, zeta_u=hi, p_min=p_min, p_max=p_max,
+                               ramp=ramp, total_variation=tv)
+
+    def to_dict(self) -> dict:
+        """The channel's spec table (keys left at None omitted; the default forecast only in the ratio form)."""
+        out = {k: getattr(self, k) for k in self.KEYS if getattr(self, k) is not None}
+        if self.lower is not None:
+            out.pop("forecast")
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelCoupling:
+    """A coupling across channels (``[[sources.couplings]]``).
+
+    Attributes
+    ----------
+    type : str
+        ``"sum"``: ``lower <= Σ_c (P_c − P_c,f) <= upper`` [channel unit], at every period
+        (``per_period = true``) or over the whole set; ``"together"``: every two channels'
+        deviations within ``spread`` [channel unit] of each other at every period.
+    channels : tuple of str
+        The channels coupled (``"sum"``: at least one, ``"together"``: at least two).
+    lower, upper : float or None
+        Limits of the sum (``"sum"``; at least one).
+    per_period : bool
+        Sum per period (default) or over the whole grid (``"sum"``).
+    spread : float or None
+        Largest difference [channel unit] (``"together"``), ≥ 0.
+    """
+
+    type: str
+    channels: tuple[str, ...]
+    lower: float | None = None
+    upper: float | None = None
+    per_period: bool = True
+    spread: float | None = None
+
+    KEYS: ClassVar[tuple[str, ...]] = ("type", "channels", "lower", "upper", "per_period", "spread")
+
+    def __post_init__(self) -> None:
+        choice("type", self.type, COUPLING_TYPES)
+        chans = self.channels
+        if isinstance(chans, str) or not isinstance(chans, (list, tuple)) or not chans:
+            raise SpecError("must be a non-empty list of channel names", key="channels", value=chans)
+        for i, c in enumerate(chans):
+            string(f"channels[{i}]", c)
+            if c in chans[:i]:
+                raise SpecError("is named twice", key=f"channels[{i}]", value=c)
+        object.__setattr__(self, "channels", tuple(chans))
+        boolean("per_period", self.per_period)
+        for k in ("lower", "upper"):
+            object.__setattr__(self, k, optional(number, k, getattr(self, k)))
+        object.__setattr__(self, "spread", optional(nonnegative, "spread", self.spread))
+        if self.type == "sum":
+            if self.spread is not None:
+                raise SpecError("is only used with type='together'", key="spread", value=self.spread)
+            if self.lower is None and self.upper is None:
+                raise SpecError("a sum coupling needs lower or upper", key="upper", value=None)
+            if self.lower is not None and self.upper is not None and self.lower > self.upper:
+                raise SpecError(f"must not exceed upper={self.upper!r}", key="lower", value=self.lower)
+        else:
+            for k in ("lower", "upper"):
+                if getattr(self, k) is not None:
+                    raise SpecError("is only used with type='sum'", key=k, value=getattr(self, k))
+            if self.spread is None:
+                raise SpecError("is needed with type='together'", key="spread", value=None)
+            if len(self.channels) < 2:
+                raise SpecError("must name at least two channels to move together", key="channels",
+                                value=list(self.channels))
+
+    def coupling(self, scale: float = 1.0):
+        """The :class:`worstcase.SumLimit` or :class:`worstcase.MoveTogether` at deviation scale k (limits × k)."""
+        from worstcase import MoveTogether, SumLimit
+
+        if self.type == "together":
+            return MoveTogether(self.channels, scale * self.spread)
+        return SumLimit(self.channels, None if self.lower is None else scale * self.lower,
+                        None if self.upper is None else scale * self.upper, self.per_period)
+
+    def to_dict(self) -> dict:
+        out = {k: getattr(self, k) for k in self.KEYS if getattr(self, k) is not None}
+        out["channels"] = list(self.channels)
+        if self.type == "together":
+            out.pop("per_period")
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelWorstCase:
+    """Exact worst case of a peak-type objective over named channels, of one or several named outputs.
+
+    Attributes
+    ----------
+    name : str
+        Label.
+    channels : tuple of ChannelSet
+        One set per driven channel (loop inputs), at least one, names unique.
+    couplings : tuple of ChannelCoupling
+        Couplings across the channels (each naming only channels of this source).
+    outputs : tuple of str
+        The loop outputs analysed; the worst case is the worst over them (the result names the
+        output that attains it, and lists every output's value in ``worst_outputs.csv``).
+    objective : str
+        Peak-type objective of :mod:`worstcase.objectives` (``"peak"``, ``"nadir"``, ``"rocof"``).
+    tau, t0, set_horizon : float
+        Period [s], start of the first period [s], end of the last period [s].
+    scale : float
+        Deviation scale k [-] of every set and coupling (1 = as given).
+    replay : str or None
+        ``"module:function"`` replaying the worst disturbance in the model's source simulator.
+    """
+
+    name: str = "channels"
+    channels: tuple[ChannelSet, ...] = ()
+    couplings: tuple[ChannelCoupling, ...] = ()
+    outputs: tuple[str, ...] = ()
+    objective: str = "peak"
+    tau: float = 0.1
+    t0: float = 1.0
+    set_horizon: float = 20.0
+    scale: float = 1.0
+    replay: str | None = None
+
+    type: ClassVar[str] = "channels"
+    KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "channels", "couplings", "outputs", "objective", "tau", "t0",
+                                       "set_horizon", "scale", "replay")
+
+    def __post_init__(self) -> None:
+        from .sources import check_periods, worst_objective
+
+        label("name", self.name)
+        object.__setattr__(self, "objective", worst_objective(self.objective))
+        if not self.channels:
+            raise SpecError("needs at least one [sources.channels.NAME] table", key="channels", value={})
+        names = [c.name for c in self.channels]
+        outputs = self.outputs
+        if isinstance(outputs, str):
+            outputs = (outputs,)
+        if not isinstance(outputs, (list, tuple)) or not outputs:
+            raise SpecError("is required: the output name, or a list of them", key="outputs", value=self.outputs)
+        for i, o in enumerate(outputs):
+            string(f"outputs[{i}]", o)
+            if o in outputs[:i]:
+                raise SpecError("is named twice", key=f"outputs[{i}]", value=o)
+        object.__setattr__(self, "outputs", tuple(outputs))
+        for i, cp in enumerate(self.couplings):
+            for c in cp.channels:
+                if c not in names:
+                    raise SpecError(f"is not a channel of this source; {hint(c, names)}",
+                                    key=f"couplings[{i}].channels", value=c)
+        check_periods(self)
+        if self.replay is not None and not _REFERENCE.match(string("replay", self.replay)):
+            raise SpecError("must be 'package.module:function'", key="replay", value=self.replay)
+
+    @property
+    def set(self) -> str:
+        """The ``set`` column of results: the channels' sets, with ``+coupled`` when couplings tie them."""
+        sets = "/".join(sorted({c.set for c in self.channels}))
+        return sets + ("+coupled" if self.couplings else "")
+
+    def keys(self, inputs: tuple[str, ...]) -> tuple[str, ...]:
+        return self.KEYS
+
+    def with_value(self, key: str, value: object):
+        if key in ("channels", "couplings"):
+            raise SpecError("is a table of tables; grid a scalar key (scale, tau, objective, ...)", key=key,
+                            value=value)
+        return replace(self, **{key: value})
+
+    def to_dict(self) -> dict:
+        """The source's spec table (``wc-campaign show``)."""
+        out = {"name": self.name, "type": self.type, "outputs": list(self.outputs), "objective": self.objective,
+               "tau": self.tau, "t0": self.t0, "set_horizon": self.set_horizon, "scale": self.scale}
+        if self.replay is not None:
+            out["replay"] = self.replay
+        out["channels"] = {c.name: c.to_dict() for c in self.channels}
+        if self.couplings:
+            out["couplings"] = [c.to_dict() for c in self.couplings]
+        return out
+
+
+def joint_set(channels, couplings=(), *, tau: float, t0: float, set_horizon: float, scale: float = 1.0):
+    """The :class:`worstcase.JointSet` of ``channels`` (:class:`ChannelSet`) under ``couplings``, at scale k."""
+    from worstcase import PeriodGrid, coupled
+
+    grid = PeriodGrid(t0=t0, horizon=set_horizon, tau=tau)
+    return coupled(tuple(c.budget_set(grid, scale) for c in channels), tuple(c.coupling(scale) for c in couplings))
+
+
+def parse_channel_source(t: dict, prefix: str) -> ChannelWorstCase:
+    """A ``type = "channels"`` ``[[sources]]`` table (keys checked, errors prefixed by ``prefix``)."""
+    check_keys(t, ChannelWorstCase.KEYS, f"{prefix}.")
+    chans = []
+    for name, table in table_of(f"{prefix}.channels", t.get("channels", {})).items():
+        key = f"{prefix}.channels.{name}"
+        table = table_of(key, table)
+        check_keys(table, ChannelSet.KEYS, f"{key}.")
+        chans.append(build(ChannelSet, {"name": name, "set": table.get("set"), **table}, key))
+    coups = []
+    for i, table in enumerate(array_of_tables(t, "couplings")):
+        key = entry_prefix(f"{prefix}.couplings", i, table)
+        check_keys(table, ChannelCoupling.KEYS, f"{key}.")
+        if "type" not in table:
+            raise SpecError(f"is required ({', '.join(COUPLING_TYPES)})", key=f"{key}.type", value=None)
+        if "channels" not in table:
+            raise SpecError("is required (the channel names it couples)", key=f"{key}.channels", value=None)
+        coups.append(build(ChannelCoupling, table, key))
+    kwargs = {k: v for k, v in t.items() if k not in ("type", "channels", "couplings")}
+    kwargs.setdefault("name", "channels")
+    return build(ChannelWorstCase, {**kwargs, "channels": tuple(chans), "couplings": tuple(coups)}, prefix)
+
+
+def check_channel_source(source: ChannelWorstCase, spec, ptype, key: str) -> None:
+    """Check a channels source against its plant: channel and output names, periods, the replay function.
+
+    Raises
+    ------
+    SpecError
+        A channel that is no disturbance input of the loop, an output that is not one of its
+        outputs (with the closest name), periods off the loop's dt or past its horizon, a
+        replay on a plant that is no user model, or a replay reference that does not import.
+    """
+    inputs = tuple(i for i in ptype.inputs if i != "u")
+    for ch in source.channels:
+        if ch.name not in inputs:
+            raise SpecError(f"is not a disturbance channel of the {ptype.name} loop; {hint(ch.name, inputs)}",
+                            key=f"{key}.channels.{ch.name}", value=ch.to_dict())
+    for o in source.outputs:
+        if o not in ptype.outputs:
+            raise SpecError(f"is not an output of the {ptype.name} loop; {hint(o, ptype.outputs)}",
+                            key=f"{key}.outputs", value=o)
+    on_dt_grid(f"{key}.tau", source.tau, spec.loop.dt)
+    if source.set_horizon > spec.loop.horizon:
+        raise SpecError(f"must be <= loop.horizon={spec.loop.horizon!r}", key=f"{key}.set_horizon",
+                        value=source.set_horizon)
+    if source.replay is not None:
+        if spec.plant.model is None or not ptype.closed:
+            raise SpecError("replays a closed-loop user model in its own simulator; this plant is "
+                            + ("a preset" if spec.plant.model is None else "an open plant closed by [[controllers]]"),
+                            key=f"{key}.replay", value=source.replay)
+        from .user_models import import_function
+
+        import_function(source.replay, f"{key}.replay", spec.plant.base_dir)
