@@ -400,3 +400,29 @@ def test_highs_and_clarabel_agree_and_certify():
     assert joint.contains(hs.x, tol=1e-7)  # simplex vertex within HiGHS's 1e-7 feasibility tolerance
     with pytest.raises(ValueError, match="solver='GLPK'"):
         LinearMaximizer(joint, "GLPK")
+
+
+def test_highs_stalled_warm_solve_is_solved_again():
+    # A warm solve that ends "unknown" (seen at 1e-10 tolerances) is re-solved from scratch:
+    # the result is the same LP maximum as an undisturbed solve (simplex vertex, 1e-9 relative).
+    import highspy
+
+    joint = JointSet((BudgetSet.paper("dP_pv", GRID, 0.16, 0.6, 1.4, ramp=0.05),))
+    c = np.array([1.0, -2.0, 3.0, 0.5])
+    ref = LinearMaximizer(joint, "HIGHS").solve(c)
+    lm = LinearMaximizer(joint, "HIGHS")
+    real = lm._highs._h
+    seen = []
+
+    class Stalling:
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+        def getModelStatus(self):
+            seen.append(1)
+            return highspy.HighsModelStatus.kUnknown if len(seen) == 1 else real.getModelStatus()
+
+    lm._highs._h = Stalling()
+    res = lm.solve(c)
+    assert len(seen) >= 2 and res.status == "optimal"
+    assert_allclose(res.value, ref.value, rtol=1e-9)
