@@ -8,8 +8,8 @@ from .gain import PEAK_GAIN_RTOL, PeakGain, PeakGainSizeError, peak_gain, peak_g
 from .linear import (LP_SOLVERS, LinearMaximizer, LinearWorstCase, SolverError, maximize_closed_form, maximize_lp,
                      upper_bound_box)
 from .objectives import OBJECTIVE_REGISTRY, Objective, objective, objective_names, register
-from .peak import (GAP_RTOL, LP_BUDGET, OBJECTIVES, PeriodShift, RowMaximum, VerificationError, WorstCase, maximize_rows, worst_case,
-                   lp_solver_for, output_names, worst_functional, worst_nadir, worst_peak, worst_rocof)
+from .peak import (GAP_RTOL, LP_BUDGET, OBJECTIVES, PeriodShift, RowMaximum, VerificationError, WorstCase, lp_solver_for,
+                   maximize_rows, output_names, worst_case, worst_functional, worst_nadir, worst_peak, worst_rocof)
 from .response import PulseResponse, pulse_response, to_inputs
 from .sets import BudgetSet, InfeasibleSetError, JointSet, PeriodGrid, SetDefinitionError
 
