@@ -51,6 +51,7 @@ from typing import ClassVar
 
 from ._values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, label,
                       nonnegative, number, on_dt_grid, optional, string, table_of)
+from .user_models import UNIT_NOT_GIVEN, import_function, load_plant_model
 
 __all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
            "check_channel_source", "parse_channel_source"]
@@ -415,6 +416,13 @@ def check_channel_source(source: ChannelWorstCase, spec, ptype, key: str) -> Non
         if o not in ptype.outputs:
             raise SpecError(f"is not an output of the {ptype.name} loop; {hint(o, ptype.outputs)}",
                             key=f"{key}.outputs", value=o)
+    if spec.plant.model is not None:
+        units = {o: load_plant_model(spec.plant).unit(o) for o in source.outputs}
+        given = {u for u in units.values() if u != UNIT_NOT_GIVEN}
+        if len(given) > 1:
+            raise SpecError(f"the worst over several outputs compares their values, which need one unit; these have "
+                            f"{', '.join(f'{o} [{u}]' for o, u in units.items())}: give each unit its own source",
+                            key=f"{key}.outputs", value=list(source.outputs))
     on_dt_grid(f"{key}.tau", source.tau, spec.loop.dt)
     if source.set_horizon > spec.loop.horizon:
         raise SpecError(f"must be <= loop.horizon={spec.loop.horizon!r}", key=f"{key}.set_horizon",
@@ -424,6 +432,4 @@ def check_channel_source(source: ChannelWorstCase, spec, ptype, key: str) -> Non
             raise SpecError("replays a closed-loop user model in its own simulator; this plant is "
                             + ("a preset" if spec.plant.model is None else "an open plant closed by [[controllers]]"),
                             key=f"{key}.replay", value=source.replay)
-        from .user_models import import_function
-
         import_function(source.replay, f"{key}.replay", spec.plant.base_dir)

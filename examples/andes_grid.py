@@ -642,3 +642,6 @@ def held(inputs, t) -> dict[str, np.ndarray]:
         k = np.minimum(np.floor(t / pc.period + 1e-9).astype(int), values.size - 1)
         out[name] = values[k]
     return out
+
+
+linearised.units = signal_units  # the campaigns' model loader reads a model's units from here

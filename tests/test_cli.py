@@ -74,8 +74,9 @@ def test_list_names_every_shipped_campaign(capsys):
     assert cli.main(["list"]) == 0
     out = capsys.readouterr().out.splitlines()
     names = [line.split()[0] for line in out]
-    assert names == sorted(shipped_campaigns()) == ["avr_reference", "lab", "paper", "pv_diesel_battery", "stress",
-                                                    "sweep", "table1", "table2", "table3", "table4", "tune", "tune_tv"]
+    assert names == sorted(shipped_campaigns()) == ["avr_reference", "ieee39", "kundur_two_area", "lab", "paper",
+                                                    "pv_diesel_battery", "stress", "sweep", "table1", "table2",
+                                                    "table3", "table4", "tune", "tune_tv"]
     stress = next(line for line in out if line.startswith("stress"))
     assert "16 Table 3 budgets" in stress
 

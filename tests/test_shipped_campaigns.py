@@ -13,6 +13,10 @@ and the outputs are checked without computing every campaign twice (the quiet ru
 with the same code minus the bar). ``WC_SHIPPED_QUIET=fresh`` runs the quiet variant from
 scratch into its own folder instead (doubles the tier's time).
 
+The ANDES examples (``examples/kundur_two_area.toml``, ``examples/ieee39.toml``) are skipped,
+with the reason, where ANDES is not importable; ``tests/test_channels.py`` checks that they
+exit 2 there with the install hint.
+
 Slow: each campaign takes seconds to minutes (the paper and the tune campaigns the longest).
 """
 
@@ -27,6 +31,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from andes_examples import ANDES_EXAMPLES, ANDES_MISSING, ANDES_SKIP_REASON
 from campaigns.registry import shipped_campaigns
 
 pytestmark = pytest.mark.slow
@@ -76,6 +81,8 @@ def _run(name: str, out: Path, *extra: str) -> subprocess.CompletedProcess:
 def with_progress(request, tmp_path_factory):
     """A shipped campaign's run with the progress bar: (name, folder, the finished command)."""
     name = request.param
+    if name in ANDES_EXAMPLES and ANDES_MISSING:
+        pytest.skip(f"{name}: {ANDES_SKIP_REASON}")
     out = tmp_path_factory.mktemp("shipped") / name
     return name, out, _run(name, out)
 

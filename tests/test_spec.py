@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from andes_examples import ANDES_EXAMPLES
 from campaigns import cli
 from campaigns.scenarios import plan
 from campaigns.spec import (
@@ -173,9 +174,12 @@ def test_shipped_spec_round_trips_through_toml(name):
 
 
 def test_shipped_campaigns_are_the_expected_set():
-    specs = {n: resolve_spec(n) for n in shipped_specs()}
-    assert set(specs) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress", "sweep", "avr_reference",
-                          "pv_diesel_battery", "tune", "tune_tv"}
+    # The ANDES examples resolve only with ANDES installed (tests/test_channels.py checks them).
+    specs = {n: resolve_spec(n) for n in shipped_specs() if n not in ANDES_EXAMPLES}
+    assert set(specs) | set(ANDES_EXAMPLES) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress",
+                                                "sweep", "avr_reference", "pv_diesel_battery", "tune", "tune_tv",
+                                                *ANDES_EXAMPLES}
+    assert set(ANDES_EXAMPLES) == {"kundur_two_area", "ieee39"}
     assert specs["sweep"].kind == "sweep"
     assert specs["paper"].tables == PAPER_TABLE_NAMES
     for name in ("table1", "table2", "table3", "table4", "lab"):
