@@ -1,0 +1,273 @@
+"""Channels sources (campaigns.channels, campaigns.channel_results, campaigns.replay): named channels and outputs.
+
+Independent values: the paper's set rebuilt as it was built before channels existed (the
+BudgetSet calls of the old ``worst_case_set``); the worst peak over a deviation box as the
+closed form a·Σ|pulse response| at the peak sample; the replay of a linear model by
+python-control's own ``forced_response`` (a second simulator).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import pandas as pd
+import pytest
+
+from andes_examples import ANDES_EXAMPLES, ANDES_MISSING
+from campaigns import cli
+from campaigns.scenarios import worst_case_set
+from campaigns.sources import WorstCaseSource
+from campaigns.spec import SpecError
+from worstcase import BudgetSet, JointSet, PeriodGrid
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MODEL = '''
+import control as ct
+import numpy as np
+
+
+def grid(damping=0.3):
+    A = np.array([[0.0, 1.0], [-4.0, -4.0 * damping]])
+    B = np.array([[0.0, 0.0, 0.0], [-1.0, -0.5, -0.8]])
+    C = np.array([[0.0, 1.0], [1.0, 0.0]])
+    return ct.ss(A, B, C, np.zeros((2, 3)), inputs=["dP_a", "dP_b", "dP_c"], outputs=["df_1", "dP_line"])
+
+
+grid.units = {"df_1": "Hz", "dP_line": "p.u.", "dP_a": "p.u."}
+
+
+def replay(t, trajectories, damping=0.3):
+    sys_ = ct.c2d(grid(damping), t[1] - t[0])
+    u = np.vstack([trajectories.get(n, np.zeros_like(t)) for n in ("dP_a", "dP_b", "dP_c")])
+    y = ct.forced_response(sys_, t, u).outputs
+    return {"df_1": y[0], "dP_line": y[1]}
+
+
+def replay_fails(t, trajectories, damping=0.3):
+    raise RuntimeError("TDS stopped at t=3.2 s")
+
+
+def replay_short(t, trajectories, damping=0.3):
+    return {"df_1": np.zeros(t.size - 1), "dP_line": np.zeros(t.size)}
+
+
+def replay_missing(t, trajectories, damping=0.3):
+    return {"dP_line": np.zeros(t.size)}
+'''
+
+SPEC = '''
+[campaign]
+name = "grid3"
+kind = "sweep"
+
+[plant]
+model = "grid3:grid"
+
+[loop]
+dt = 0.01
+horizon = 6.0
+
+[[sources]]
+name = "loads"
+type = "channels"
+outputs = {outputs}
+tau = 0.5
+t0 = 1.0
+set_horizon = 5.0
+{replay}
+
+[sources.channels.dP_a]
+set = "box"
+lower = -0.05
+upper = 0.05
+
+[sources.channels.dP_b]
+set = "{b_set}"
+forecast = 0.3
+zeta_l = 0.8
+zeta_u = 1.2
+{extra}
+'''
+
+
+_NO_BUDGET = object()
+"""``extra`` value that makes dP_b a box (ratio form) instead of box + budget."""
+
+
+def _spec(folder: Path, outputs='["df_1"]', replay="", extra="") -> Path:
+    (folder / "grid3.py").write_text(MODEL, encoding="utf-8")
+    path = folder / "spec.toml"
+    b_set, extra = ("box", "") if extra is _NO_BUDGET else ("budget", extra)
+    path.write_text(SPEC.format(outputs=outputs, replay=replay, extra=extra, b_set=b_set), encoding="utf-8")
+    return path
+
+
+def _old_paper_set(src: WorstCaseSource, k: float) -> JointSet:
+    """The paper's set exactly as campaigns.scenarios built it before channels sources."""
+    grid = PeriodGrid(t0=src.t0, horizon=src.set_horizon, tau=src.tau)
+    z = src.zetas(k)
+    out = []
+    for ch, name, f in (("pv", "dP_pv", src.forecast_pv), ("load", "dP_L", src.forecast_load)):
+        lo, hi = z[f"zeta_l_{ch}"], z[f"zeta_u_{ch}"]
+        if src.set == "box":
+            out.append(BudgetSet(name, grid, forecast=f, p_min=lo * f, p_max=hi * f))
+            continue
+        ramp, tv = getattr(src, f"ramp_{ch}"), getattr(src, f"tv_{ch}")
+        out.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
+                                   ramp=None if ramp is None else k * ramp,
+                                   total_variation=None if tv is None else k * tv))
+    return JointSet(tuple(out))
+
+
+@pytest.mark.parametrize("kw", [
+    {"set": "box", "budget": "test16"},
+    {"set": "budget", "budget": "test3"},
+    {"set": "ramp", "budget": "test16", "ramp_pv": 0.0165},
+    {"set": "tv", "budget": "test16", "tv_pv": 0.05, "tv_load": 0.1},
+    {"set": "budget", "budget": "test7", "scale": 0.37},
+])
+def test_the_paper_set_is_a_channels_instance_equal_to_the_old_construction(kw):
+    # Equal BudgetSets (every bound, per period) give the same LPs and closed forms, so the
+    # paper's worst cases are unchanged bit for bit.
+    src = WorstCaseSource(**kw)
+    new, old = worst_case_set(src), _old_paper_set(src, src.scale)
+    assert new.names == ("dP_pv", "dP_L") and new.A is None
+    assert new.channels == old.channels
+
+
+def _run(folder: Path, **kw) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / "out"
+    assert cli.main(["run", str(_spec(folder, **kw)), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _box_closed_form(output: int) -> float:
+    """Worst |y| over the boxes dP_a ∈ ±0.05 and dP_b − 0.3 ∈ ±0.06, from simulated period pulses."""
+    g = ct.c2d(ct.ss(np.array([[0.0, 1.0], [-4.0, -1.2]]), np.array([[0.0, 0.0], [-1.0, -0.5]]),
+                     np.array([[0.0, 1.0], [1.0, 0.0]]), np.zeros((2, 2))), 0.01)
+    t = np.arange(0, 6.0 + 1e-9, 0.01)
+    total = np.zeros(t.size)
+    for c, a in ((0, 0.05), (1, 0.3 * 0.2)):
+        for p in range(8):  # 8 periods of 0.5 s from t0 = 1 s; the last one holds to the horizon
+            u = np.zeros((2, t.size))
+            u[c, (t >= 1.0 + 0.5 * p - 1e-9) & ((t < 1.5 + 0.5 * p - 1e-9) | (p == 7))] = 1.0
+            total += a * np.abs(ct.forced_response(g, t, u).outputs[output])
+    return float(total[t > 1.0].max())
+
+
+@pytest.mark.parametrize("output, index, unit", [("df_1", 0, "Hz"), ("dP_line", 1, "p.u.")])
+def test_a_box_worst_case_over_named_channels_is_the_closed_form(tmp_path, output, index, unit):
+    out = _run(tmp_path, outputs=f'["{output}"]', extra=_NO_BUDGET)
+    rows = pd.read_csv(out / "worst_outputs.csv")
+    assert list(rows.output) == [output] and list(rows.unit) == [unit]
+    # Σ_c a_c·Σ_p |pulse response of c, p at t*| over symmetric boxes; 1e-9: two simulators' round-off.
+    expected = _box_closed_form(index)
+    assert rows.value[0] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert rows.bound[0] >= rows.value[0] * (1 - 1e-12)
+    results = pd.read_csv(out / "results.csv")
+    assert results.output[0] == output and results.peak[0] == pytest.approx(expected, rel=1e-9)
+    channels = pd.read_csv(out / "worst_channels.csv")
+    assert sorted(set(channels.channel)) == ["dP_a", "dP_b"]
+    assert dict(zip(channels.channel, channels.unit)) == {"dP_a": "p.u.", "dP_b": "unit not given"}
+    assert len(channels) == 2 * 8 and channels.deviation.abs().max() == pytest.approx(0.06, rel=1e-12)
+
+
+def test_a_coupling_limits_the_summed_deviation_at_every_period(tmp_path):
+    extra = '[[sources.couplings]]\ntype = "sum"\nchannels = ["dP_a", "dP_b"]\nlower = -0.02\nupper = 0.02\n'
+    out = _run(tmp_path / "coupled", extra=extra)
+    total = pd.read_csv(out / "worst_channels.csv").groupby("period").deviation.sum()
+    assert total.abs().max() <= 0.02 * (1 + 1e-7)  # LP feasibility tolerance
+    coupled = pd.read_csv(out / "worst_outputs.csv").value[0]
+    uncoupled = pd.read_csv(_run(tmp_path / "free") / "worst_outputs.csv").value[0]
+    # The per-period sum 0.05 + 0.06 = 0.11 of the uncoupled corner exceeds 0.02: the coupling binds.
+    assert coupled < 0.9 * uncoupled
+
+
+def test_the_replay_is_stored_beside_the_linear_prediction(tmp_path):
+    out = _run(tmp_path, outputs='["df_1"]', replay='replay = "grid3:replay"')
+    r = pd.read_csv(out / "replay.csv")
+    assert set(r.output) == {"df_1"} and set(r.unit) == {"Hz"}
+    assert r.t.iloc[-1] == pytest.approx(6.0)
+    # forced_response of the same ZOH model: equal to round-off (1e-9 of the peak).
+    assert np.max(np.abs(r.replay - r.linear)) <= 1e-9 * np.max(np.abs(r.linear))
+    assert np.max(np.abs(r.linear)) == pytest.approx(pd.read_csv(out / "worst_outputs.csv").value[0], rel=1e-9)
+
+
+BAD = [
+    ({"outputs": '["df_9"]'}, "sources.loads.outputs='df_9': is not an output of the model loop; did you mean 'df_1'?"),
+    ({"extra": '[sources.channels.dP_z]\nset = "box"\nlower = -1.0\nupper = 1.0\n'},
+     "sources.loads.channels.dP_z="),
+    ({"extra": "[sources.channels.dP_c]\nlower = -1.0\nupper = 1.0\n"},
+     "sources.loads.channels.dP_c.set=None: the channel has no set"),
+    ({"extra": '[[sources.couplings]]\ntype = "sum"\nchannels = ["dP_a", "dP_q"]\nupper = 0.1\n'},
+     "sources.loads.couplings[0].channels='dP_q': is not a channel of this source"),
+    ({"replay": 'replay = "grid3:nope"'}, "sources.loads.replay='grid3:nope': module 'grid3' has no function 'nope'"),
+    ({"outputs": '["df_1", "dP_line"]'}, "df_1 [Hz], dP_line [p.u.]: give each unit its own source"),
+]
+
+
+@pytest.mark.parametrize("kw, message", BAD)
+def test_bad_channels_input_is_one_line_and_exit_2(tmp_path, capsys, kw, message):
+    assert cli.main(["validate", str(_spec(tmp_path, **kw))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+
+
+@pytest.mark.parametrize("fn, message", [
+    ("replay_fails", "replaying with grid3:replay_fails raised RuntimeError: TDS stopped at t=3.2 s"),
+    ("replay_short", "grid3:replay_short returned 'df_1' of shape (600,), not (601,)"),
+    ("replay_missing", "grid3:replay_missing returned no output 'df_1'"),
+])
+def test_a_failing_replay_is_one_line_naming_the_function(tmp_path, capsys, fn, message):
+    path = _spec(tmp_path, replay=f'replay = "grid3:{fn}"')
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err and f"replay='grid3:{fn}'" in err, err
+
+
+def test_the_andes_examples_are_listed():
+    assert set(ANDES_EXAMPLES) == {"kundur_two_area", "ieee39"}
+
+
+@pytest.mark.parametrize("name", ["kundur_two_area", "ieee39"])
+def test_without_andes_an_andes_example_exits_2_with_the_install_hint(tmp_path, name):
+    # A package named andes that fails to import stands for a machine without ANDES.
+    (tmp_path / "andes").mkdir()
+    (tmp_path / "andes" / "__init__.py").write_text("raise ImportError('no andes here')\n", encoding="utf-8")
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    run = subprocess.run([sys.executable, "-m", "campaigns", "validate", name], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300, check=False)
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'wc-dobc[andes]'" in lines[0], run.stderr
+
+
+@pytest.mark.filterwarnings("ignore:::andes")
+@pytest.mark.skipif(ANDES_MISSING, reason="ANDES is not installed (pip install 'wc-dobc[andes]')")
+def test_an_andes_case_whose_power_flow_fails_is_one_line(monkeypatch):
+    import andes
+
+    from campaigns.plant_spec import PlantSpec
+
+    load = andes.load
+
+    def heavy(*args, **kw):  # loads ten times the case's: Kundur's Newton power flow diverges
+        ss = load(*args, **kw)
+        for param in (ss.PQ.p0, ss.PQ.q0):
+            for i, v in enumerate(list(param.v)):
+                param.v[i] = 10.0 * v
+        return ss
+
+    monkeypatch.setattr(andes, "load", heavy)
+    # loads named, not "all": another model key than the shipped example's (loaded models are cached).
+    params = (("case", "kundur/kundur_full.xlsx"), ("loads", ["PQ_0", "PQ_1"]))
+    with pytest.raises(SpecError, match="the power flow does not converge") as err:
+        PlantSpec(None, (), "examples.andes_grid:linearised", (), params, None, (), str(ROOT))
+    assert "\n" not in str(err.value) and "parameters=" in str(err.value)
