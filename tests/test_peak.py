@@ -212,3 +212,17 @@ def test_period_shift_maps_per_period_rows():
     y = np.arange(1.0, 9.0)
     np.testing.assert_array_equal(shift.moved(y, 1), [0, 1, 2, 3, 0, 5, 6, 7])
     np.testing.assert_array_equal(shift.moved(y, -1), [2, 3, 4, 0, 6, 7, 8, 0])
+
+
+@pytest.mark.parametrize("entry", ["worst_case", "worst_functional", "pulse_response", "worst_energy"])
+def test_a_plain_state_space_is_refused_by_name(entry, loop):
+    import control as ct
+
+    import worstcase
+    from controllers import NotALoopError
+
+    grid = PeriodGrid(1.0, 1.3, 0.1)
+    system = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], loop.dt, inputs=["dP_L"], outputs=["df"])
+    args = (system, _box(grid), 2.0) if entry == "worst_functional" else (system, _box(grid))
+    with pytest.raises(NotALoopError, match=rf"^{entry}: loop=StateSpace: must be a controllers.ClosedLoop"):
+        getattr(worstcase, entry)(*args)

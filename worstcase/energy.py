@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import ClosedLoop, PiecewiseConstant, iae, ise, simulate
+from controllers import ClosedLoop, PiecewiseConstant, iae, ise, require_loop, simulate
 
 from .linear import LinearMaximizer, maximize_closed_form
 from .peak import worst_peak
@@ -72,6 +72,7 @@ def worst_energy(loop: ClosedLoop, joint: JointSet, objective: str = "ISE", outp
     max_iter : int
         Linearisation steps per start (each stops earlier when J stops increasing).
     """
+    require_loop(loop, "worst_energy")
     if objective not in ENERGY_OBJECTIVES:
         raise ValueError(f"worst_energy: objective={objective!r} must be one of {ENERGY_OBJECTIVES}")
     if starts < 1 or max_iter < 1:

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import ClosedLoop, PiecewiseConstant, SimulationError, simulate
+from controllers import ClosedLoop, PiecewiseConstant, SimulationError, require_loop, simulate
 
 from ._lagrange import PhaseLagrangian, channel_bounds, tv_lagrangian_applies
 from .families import IncrementStats
@@ -745,8 +745,9 @@ def _finish(obj: Objective, loop: ClosedLoop, joint: JointSet, pr: PulseResponse
                      ((pr.output, sign * value, sign * best.bound),))
 
 
-def _check_loop(loop: ClosedLoop) -> None:
+def _check_loop(loop: ClosedLoop, owner: str) -> None:
     from controllers import UnstableLoopError
+    require_loop(loop, owner)
     if not loop.stable:
         raise UnstableLoopError(f"loop {loop.name!r} is unstable (spectral radius={loop.spectral_radius:.6f}): "
                                 "its worst case over any non-trivial set is unbounded")
@@ -791,8 +792,8 @@ def worst_case(loop: ClosedLoop, joint: JointSet, objective_name: str = "peak",
     if not obj.exact or obj.reduce is None:
         raise ValueError(f"worst_case: objective={objective_name!r} is not a peak-type objective; "
                          f"choose one of {list(peak_type_names())}")
+    _check_loop(loop, "worst_case")
     names = output_names(loop, output)
-    _check_loop(loop)
     h = joint.grid.horizon if horizon is None else horizon
     results = []
     for name in names:
@@ -844,7 +845,7 @@ def worst_functional(loop: ClosedLoop, joint: JointSet, t: float, output: str = 
                      method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
                      lp_solver: str = "auto") -> WorstCase:
     """Worst value of the linear functional weight·y(t) at one time t (t0 < t) [output unit]."""
-    _check_loop(loop)
+    _check_loop(loop, "worst_functional")
     h = max(t, joint.grid.horizon)
     pr = pulse_response(loop, joint, output, h)
     k = int(np.argmin(np.abs(pr.t - t)))

@@ -25,7 +25,7 @@ import numpy as np
 from scipy import fft as sfft
 from scipy.ndimage import maximum_filter1d
 
-from controllers import ClosedLoop, PiecewiseConstant, step_responses
+from controllers import ClosedLoop, PiecewiseConstant, require_loop, step_responses
 
 from .sets import JointSet, PeriodGrid
 
@@ -300,6 +300,7 @@ def pulse_response(loop: ClosedLoop, joint: JointSet, output: str = "df",
     so a horizon beyond the grid sees the last deviation as a step. The result is cached on
     the loop (O(samples) memory): sets on one grid (the 16 budgets of Table 3) share it.
     """
+    require_loop(loop, "pulse_response")
     h = joint.grid.horizon if horizon is None else horizon
     g = joint.grid
     key = ("pulse", joint.names, g.t0, g.tau, g.n_periods, output, h)
