@@ -13,9 +13,10 @@ the engine changes. Each campaign kind's handler estimates its own spec
 
 from __future__ import annotations
 
-import os
 import re
 from dataclasses import dataclass
+
+from controllers.memory import default_max_memory
 
 from ._kind_registry import kind_handler
 from ._values import SpecError, format_bytes, number
@@ -148,11 +149,6 @@ def parse_memory(text: str) -> int:
     if not m or float(m.group(1)) <= 0:
         raise ValueError(f"max_memory={text!r}: expected a size like 8G, 512M or 1.5T")
     return int(float(m.group(1)) * _UNITS[m.group(2).lower()])
-
-
-def default_max_memory() -> int:
-    """Half of this machine's physical memory [B]."""
-    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
 
 
 def _grid_values(spec: CampaignSpec, path: str) -> list:

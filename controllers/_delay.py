@@ -22,12 +22,12 @@ naming the delay, its states and the memory).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from scipy.linalg import expm
 
 from ._errors import ControllerError
+from .memory import default_max_memory
 
 __all__ = ["CLOSURE_BYTES_PER_STATE_SQUARED", "delay_split", "delayed_closure"]
 
@@ -80,7 +80,7 @@ def delayed_closure(a, b_d, b_m, c_y, c_out, d_out_d, d_out_m, dt: float, delay:
     regs = n_delay + (1 if eps > 0 else 0)  # past samples y_{k-1} … y_{k-regs}
     size = n + regs * p
     need = CLOSURE_BYTES_PER_STATE_SQUARED * float(size) ** 2
-    limit = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2
+    limit = default_max_memory()
     if need > limit:
         raise ControllerError(f"delay={delay!r}: {size} states at dt={dt!r} need about {need / 2**30:.3g} GiB "
                               f"to build the loop, more than half the machine's memory ({limit / 2**30:.3g} GiB)")

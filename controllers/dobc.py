@@ -15,6 +15,8 @@ __all__ = ["DOBC", "relative_degree"]
 
 def relative_degree(g: ct.TransferFunction) -> int:
     """Relative degree (deg den − deg num) of a SISO transfer function."""
+    if not isinstance(g, ct.TransferFunction) or g.ninputs != 1 or g.noutputs != 1:
+        raise ControllerError(f"relative_degree: g={type(g).__name__}: must be a SISO control.TransferFunction")
     num = np.trim_zeros(np.atleast_1d(np.squeeze(g.num[0][0])), "f")
     den = np.trim_zeros(np.atleast_1d(np.squeeze(g.den[0][0])), "f")
     return len(den) - len(num)

@@ -48,3 +48,10 @@ def test_bad_dobc_arguments():
         DOBC("Q", lfc_nominal_model())
     with pytest.raises(ControllerError, match="nominal="):
         DOBC(QFilter(3, 0.01), ct.ss(lfc_nominal_model()))
+
+
+@pytest.mark.parametrize("g", ["x", None, ct.tf([[[1.0], [1.0]]], [[[1.0, 1.0], [1.0, 2.0]]])],
+                         ids=["str", "None", "MIMO"])
+def test_relative_degree_refuses_what_is_not_a_siso_transfer_function(g):
+    with pytest.raises(ControllerError, match="^relative_degree: g=.*: must be a SISO control.TransferFunction"):
+        relative_degree(g)

@@ -25,13 +25,13 @@ naming the memory).
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 
 from controllers import ClosedLoop, UnstableLoopError, require_loop
+from controllers.memory import default_max_memory
 
 __all__ = ["PeakGain", "PeakGainSizeError", "peak_gain", "peak_gain_bytes", "PEAK_GAIN_RTOL"]
 
@@ -56,11 +56,6 @@ def peak_gain_bytes(n_states: int, block: int) -> int:
     """
     samples = block * _BLOCKS_PER_CHECK
     return 8 * (2 * block * n_states + 4 * n_states**2) + samples * (16 + _PY_FLOAT_BYTES)
-
-
-def _default_max_memory() -> int:
-    """Half of this machine's physical memory [B] (the campaigns' size guard uses the same default)."""
-    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
 
 
 def _slow_mode_samples(A: np.ndarray, rtol: float) -> float:
@@ -110,7 +105,7 @@ def _contraction(A: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray, float]:
 
 def _check_size(name: str, n: int, L: int, needed: float, rtol: float, max_samples: int,
                 max_memory: int | None) -> None:
-    limit = _default_max_memory() if max_memory is None else max_memory
+    limit = default_max_memory() if max_memory is None else max_memory
     need = peak_gain_bytes(n, L)
     memory = f"{need / 2**30:.3g} GiB of memory (blocks of {L} samples x {n} states)"
     if needed > max_samples:
