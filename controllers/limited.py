@@ -29,7 +29,7 @@ from .pid import PID, Integral
 from .simulate import Response, SimulationError, simulate
 
 __all__ = ["LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop",
-           "simulate_limited", "raw_name", "correction_name"]
+           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient", "piece_slopes"]
 
 LFC_LIMIT_SIGNALS = ("df_gov", "u", "u_gov", "x_gov", "dP_DG")
 """Limitable signals of :func:`lfc_limited_loop`: the frequency the droop sees [Hz], the
@@ -255,34 +255,133 @@ def correction(loop: LimitedLoop, base: np.ndarray) -> tuple[np.ndarray, np.ndar
     w = np.zeros_like(base)
     raw = base.copy()
     modes = tuple(np.zeros((n, batch), np.int8) for chain in forms for _ in chain)
-    states = [np.zeros(batch) for chain in forms for _ in chain]
-    z = np.zeros((a.shape[0], batch))
+    # One scenario runs on Python floats: numpy's per-call overhead would dominate its few flops.
+    clip = _clip_scalar if batch == 1 else _clip_batch
+    states = [0.0 if batch == 1 else np.zeros(batch) for chain in forms for _ in chain]
+    z = np.zeros(a.shape[0]) if batch == 1 else np.zeros((a.shape[0], batch))
+    b_k = base[:, 0, :].T.copy() if batch == 1 else None
+    w_k = np.zeros(n_sig) if batch == 1 else None
+    feeds = [bool(i) and bool(dr[i, :i].any()) for i in range(n_sig)]
+    index, e = [], 0
+    for chain in forms:  # (element index, form) of the elements that act
+        index.append([(e + j, f) for j, f in enumerate(chain) if not f.inactive])
+        e += len(chain)
     # Before the first non-zero raw sample every element maps 0 to 0 from its zero state.
     for k in range(_first_nonzero(base), n):
-        r_k = base[:, :, k] + cr @ z
-        e = 0
-        for i, chain in enumerate(forms):
-            r = r_k[i] + dr[i, :i] @ w[:i, :, k] if i else r_k[i]
+        r_k = (b_k[k] + cr @ z).tolist() if batch == 1 else base[:, :, k] + cr @ z
+        for i, chain in enumerate(index):
+            r = r_k[i] + (dr[i, :i] @ w[:i, :, k]) if feeds[i] else r_k[i]
             x = r
-            for f in chain:
-                x, states[e] = _apply(f, x, states[e], modes[e], k)
-                e += 1
+            for e, f in chain:
+                x, states[e], modes[e][k] = _apply(f, x, states[e], clip)
             raw[i, :, k] = r
             w[i, :, k] = x - r
-        z = a @ z + bw @ w[:, :, k]
+        if batch == 1:
+            w_k[:] = w[:, 0, k]
+            z = a @ z + bw @ w_k
+        else:
+            z = a @ z + bw @ w[:, :, k]
     return w, raw, modes
 
 
-def _apply(f: ClipForm, x: np.ndarray, s: np.ndarray, mode: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """One element at one sample: output, next state; records the active piece in ``mode[k]``."""
-    if f.inactive:
-        return x, s
+def _clip_scalar(x: float, lo: float, hi: float) -> tuple[float, int]:
+    if x < lo:
+        return lo, -1
+    if x > hi:
+        return hi, 1
+    return x, 0
+
+
+def _clip_batch(x: np.ndarray, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    return np.minimum(np.maximum(x, lo), hi), np.where(x < lo, -1, np.where(x > hi, 1, 0))
+
+
+def _apply(f: ClipForm, x, s, clip):
+    """One element at one sample: (output, next state, active piece)."""
     lo, hi = (f.lower + f.beta * s, f.upper + f.beta * s) if f.beta else (f.lower, f.upper)
-    v = np.minimum(np.maximum(x, lo), hi)
-    mode[k] = np.where(x < lo, -1, np.where(x > hi, 1, 0))
+    v, mode = clip(x, lo, hi)
     y = (x - v + f.beta * s if f.beta else x - v) if f.dead else v
     s_next = f.carry_y * y + f.carry_s * s if (f.carry_y or f.carry_s) else s
-    return y, s_next
+    return y, s_next, mode
+
+
+def piece_slopes(f: ClipForm, mode: int) -> tuple[float, float]:
+    """(a, b) of one element on its active piece: δy = a·δx + b·δs.
+
+    On the pass piece (mode 0) a pass element passes its input and a dead element holds its
+    state; on a bound the roles swap.
+    """
+    passes = (mode == 0) != f.dead
+    return (1.0, 0.0) if passes else (0.0, f.beta)
+
+
+def sample_gradient(loop: LimitedLoop, result: LimitedResponse, output: str, k: int, scenario: int = 0) -> np.ndarray:
+    """Gradient of ``output[k]`` with respect to every disturbance sample, on the active pieces.
+
+    With the pieces of ``result`` fixed the limited loop is linear time-varying; one backward
+    (adjoint) pass through it gives the whole gradient, without a pulse-response matrix.
+
+    Parameters
+    ----------
+    loop : LimitedLoop
+        The loop that produced ``result``.
+    result : LimitedResponse
+        A response with its element modes.
+    output : str
+        The output, e.g. ``"df"``.
+    k : int
+        The sample of ``output``.
+    scenario : int
+        The batch row of ``result``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_inputs, n_samples): ∂ output[k] / ∂ input[j] per sample, in ``loop.inputs`` order.
+    """
+    if output not in loop.outputs:
+        raise SimulationError(f"output={output!r} not in loop outputs {list(loop.outputs)}")
+    sys = loop.split.system
+    a, bw, cr, dr = loop.matrices()
+    di = [loop.split.inputs.index(i) for i in loop.inputs]
+    oi = loop.split.outputs.index(output)
+    ri = [loop.split.outputs.index(raw_name(s)) for s in loop.signals]
+    b, c, d = (np.asarray(m, float) for m in (sys.B, sys.C, sys.D))
+    bd, c_out, d_out_d, d_out_w = b[:, di], c[oi], d[oi, di], d[oi][[loop.split.inputs.index(correction_name(s))
+                                                                      for s in loop.signals]]
+    d_raw_d = d[np.ix_(ri, di)]
+    forms = loop.forms()
+    modes = [m[:, scenario] for m in result.modes]
+    n = result.t.size
+    grad = np.zeros((len(di), n))
+    lam_z = np.zeros(a.shape[0])
+    lam_s = [0.0] * len(modes)
+    for j in range(k, -1, -1):
+        g_w = bw.T @ lam_z
+        g_d = bd.T @ lam_z
+        new_z = a.T @ lam_z
+        if j == k:
+            g_w, g_d, new_z = g_w + d_out_w, g_d + d_out_d, new_z + c_out
+        e_end = len(modes)
+        for i in range(len(forms) - 1, -1, -1):
+            chain = forms[i]
+            e_end -= len(chain)
+            x_bar = g_w[i]  # adjoint of the chain output y_i; w_i = y_i − r_i
+            for q in range(len(chain) - 1, -1, -1):
+                f, e = chain[q], e_end + q
+                if f.inactive:
+                    continue
+                x_bar += f.carry_y * lam_s[e]
+                slope, shift = piece_slopes(f, int(modes[e][j]))
+                lam_s[e] = shift * x_bar + f.carry_s * lam_s[e]
+                x_bar = slope * x_bar
+            r_bar = x_bar - g_w[i]
+            new_z += cr[i] * r_bar
+            g_d = g_d + d_raw_d[i] * r_bar
+            g_w[:i] += dr[i, :i] * r_bar
+        grad[:, j] = g_d
+        lam_z = new_z
+    return grad
 
 
 # --------------------------------------------------------------------------- building split loops
