@@ -29,7 +29,8 @@ from .pid import PID, Integral
 from .simulate import Response, SimulationError, simulate
 
 __all__ = ["LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop",
-           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient", "piece_slopes"]
+           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient", "piece_slopes",
+           "element_step"]
 
 LFC_LIMIT_SIGNALS = ("df_gov", "u", "u_gov", "x_gov", "dP_DG")
 """Limitable signals of :func:`lfc_limited_loop`: the frequency the droop sees [Hz], the
@@ -294,6 +295,11 @@ def _clip_scalar(x: float, lo: float, hi: float) -> tuple[float, int]:
 
 def _clip_batch(x: np.ndarray, lo, hi) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(np.maximum(x, lo), hi), np.where(x < lo, -1, np.where(x > hi, 1, 0))
+
+
+def element_step(f: ClipForm, x: float, s: float) -> tuple[float, float, int]:
+    """One active element at one sample on floats: (output, next state, piece −1/0/+1)."""
+    return _apply(f, x, s, _clip_scalar)
 
 
 def _apply(f: ClipForm, x, s, clip):

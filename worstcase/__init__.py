@@ -23,3 +23,11 @@ __all__ = [
     "ConstraintFamily", "IncrementStats", "Box", "Budget", "Ramp", "TotalVariation", "LinearCoupling", "FAMILIES",
     "register_family",
 ]
+
+from .falsify import TRUST_MIN, Falsification, SetExitError, complete_auxiliaries, falsify
+
+__all__ += ["Falsification", "falsify", "TRUST_MIN", "SetExitError"]
+
+from .milp import CERTIFIED_GAP, Certificate, CertificateError, certify
+
+__all__ += ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "complete_auxiliaries"]
