@@ -24,8 +24,10 @@ Presets for the paper's diesel unit
   Control*, McGraw-Hill 1994, §11.1; H. Bevrani, *Robust Power System Frequency Control*,
   2nd ed., Springer 2014, ch. 2) models GRC as a rate limit on the prime-mover output, with
   0.1 p.u./min for non-reheat steam units. Diesel engines answer far faster; with no
-  diesel figure in those sources, :data:`DIESEL_GRC` takes the unit's full rating in 10 s,
-  0.1 p.u./s (a named choice, not a cited number).
+  diesel figure in those sources, :data:`DIESEL_GRC` takes the unit's full rating in 1 s,
+  1 p.u./s (a named choice, not a cited number). Slower is not a usable setting for the
+  paper's loops: at 0.3 p.u./s a 0.1 p.u. load step already drives the Integral loop into a
+  growing oscillation (|Δf| ≈ 20 Hz after 20 s, measured with :func:`controllers.simulate_limited`).
 * Output limit: a diesel set carrying half its rating may move ±0.5 p.u. of it
   (:data:`DIESEL_OUTPUT_LIMIT`, a named choice: the paper states no loading).
 """
@@ -300,8 +302,8 @@ for _cls in (Saturation, RateLimit, Deadband, Backlash, EnergyLimit):
 
 DIESEL_GOVERNOR_DEADBAND = Deadband("df_gov", 0.072)
 """±0.036 Hz on the frequency the governor's droop sees (NERC BAL-001-TRE-1, module docstring)."""
-DIESEL_GRC = RateLimit("dP_DG", 0.1)
-"""0.1 p.u./s on the diesel output: full rating in 10 s (a named choice, module docstring)."""
+DIESEL_GRC = RateLimit("dP_DG", 1.0)
+"""1 p.u./s on the diesel output: full rating in 1 s (a named choice, module docstring)."""
 DIESEL_OUTPUT_LIMIT = Saturation("dP_DG", -0.5, 0.5)
 """±0.5 p.u. about a half-loaded operating point (a named choice, module docstring)."""
 DIESEL_LIMITS = (DIESEL_GOVERNOR_DEADBAND, DIESEL_GRC, DIESEL_OUTPUT_LIMIT)

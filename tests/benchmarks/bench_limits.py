@@ -1,0 +1,248 @@
+"""Benchmarks of issue 19: the worst case of the paper's LFC loops with the diesel unit's limits.
+
+Run from the repository root::
+
+    python -m tests.benchmarks.bench_limits [--out DIR] [--quick] [--backend auto|psy-taliro|scipy]
+
+It prints one table and writes ``DIR/benchmarks_limits.csv`` (default ``wc-out/paper``) with the
+columns of ``tests/benchmarks/bench.py``; ``ratio = baseline_s / ours_s``. BLAS runs on one
+thread on both sides. The loops are the paper's Integral and DOBC LFC loops
+(:data:`campaigns.paper.PAPER_SETTINGS`) with :data:`controllers.DIESEL_LIMITS` (governor
+deadband ±0.036 Hz, GRC 1 p.u./s, output ±0.5 p.u.) at dt = :data:`DT`, on the Table 3
+test-16 box set (:func:`campaigns.table3.table3_sets`, 190 periods of 0.1 s per channel).
+
+``limits_search``
+    :func:`worstcase.falsify` (linear seed, sequential LP, ≤ 400 simulations) vs. PSY-TaLiRo
+    (DualAnnealing, UniformRandom; 4 000 evaluations) driving the same limited-loop simulator
+    as its black box, in this process. Targets: our peak ≥ theirs, ≥ 100× less time.
+``limits_milp``
+    :func:`worstcase.certify` at dt = :data:`DT` with the falsified incumbent and a 120 s limit:
+    lower, upper, gap, status. Target: gap ≤ 1 %.
+``limits_milp_dt``
+    The same certificate on the same set at coarser sample times, to find the finest dt at
+    which it closes within the time limit.
+``limits_inactive``
+    Every limit wide: lower = upper = the linear engine's worst case (1e-9).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+if __name__ == "__main__":  # before numpy loads: both sides on one BLAS thread
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
+import argparse
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from campaigns.paper import PAPER_SETTINGS
+from campaigns.table3 import TABLE3_TESTS, table3_sets
+from controllers import (DIESEL_LIMITS, Integral, LimitedLoop, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
+                         simulate_limited)
+from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu_head, write_csv
+from tests.benchmarks.bench import _search_scipy, _search_staliro  # the issue-7 search harness, reused as is
+from worstcase import JointSet, certify, falsify, to_inputs, worst_peak
+
+__all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "LimitsSettings", "FULL", "QUICK", "limited_loops", "search_rows",
+           "milp_rows", "inactive_rows", "run", "main"]
+
+DT = 0.02
+"""Sample time of the limited loops [s] (issue 19's MILP target)."""
+MILP_TIME_LIMIT = 120.0
+"""HiGHS time limit of each certificate [s] (issue 19's target)."""
+MILP_DTS = (0.1, 0.05)
+"""Coarser sample times [s] tried for the finest dt at which the certificate closes."""
+TARGET_RATIO = 100.0
+"""Issue 19: falsification ≥ 100× less time than the 4 000-evaluation search."""
+TARGET_SIMULATIONS = 400
+"""Issue 19: falsification within 400 simulations."""
+
+
+@dataclass(frozen=True, slots=True)
+class LimitsSettings:
+    """Sizes of one benchmark run: search budget [evaluations], MILP time limit [s], seed."""
+
+    budget: int = 4_000
+    optimizers: tuple[str, ...] = ("DualAnnealing", "UniformRandom")
+    milp_time_limit: float = MILP_TIME_LIMIT
+    milp_dts: tuple[float, ...] = MILP_DTS
+    seed: int = 2023
+
+
+FULL = LimitsSettings()
+QUICK = LimitsSettings(budget=50, milp_time_limit=5.0, milp_dts=())
+
+
+def limited_loops(dt: float = DT, limits=DIESEL_LIMITS) -> dict[str, LimitedLoop]:
+    """The paper's Integral and DOBC LFC loops with ``limits`` (the settings of Table 3)."""
+    s = PAPER_SETTINGS
+    base = Integral(s.K_i)
+    return {"Integral": lfc_limited_loop(s.lfc, base, None, limits, dt=dt),
+            "DOBC": lfc_limited_loop(s.lfc, base, lfc_dobc(s.lfc, s.q_order, s.q_lambda), limits, dt=dt)}
+
+
+def test16_box() -> JointSet:
+    """The Table 3 test-16 box set."""
+    return table3_sets(next(t for t in TABLE3_TESTS if t.test == "test16"), PAPER_SETTINGS)["box"]
+
+
+@dataclass(slots=True)
+class _LimitedBox:
+    """Peak |Δf| [Hz] of one decision vector through the limited loop (the searches' black box)."""
+
+    loop: LimitedLoop
+    joint: JointSet
+    calls: int = 0
+    sim_s: float = 0.0
+    best: float = -math.inf
+    best_x: np.ndarray | None = field(default=None, repr=False)
+
+    def __call__(self, x: np.ndarray) -> float:
+        t0 = time.perf_counter()
+        r = simulate_limited(self.loop, to_inputs(self.joint, np.asarray(x, float)), self.joint.grid.horizon, ("df",))
+        peak = float(np.max(np.abs(r["df"])))
+        self.sim_s += time.perf_counter() - t0
+        self.calls += 1
+        if peak > self.best:
+            self.best, self.best_x = peak, np.array(x, float)
+        return peak
+
+
+def _backend(backend: str) -> tuple[object, str]:
+    if backend in ("auto", "psy-taliro"):
+        try:
+            import staliro  # noqa: F401
+            from staliro.optimizers import DualAnnealing, UniformRandom  # noqa: F401
+            return _search_staliro, ""
+        except Exception as exc:  # noqa: BLE001 - any failure of the optional extra means the fallback
+            if backend == "psy-taliro":
+                raise
+            return _search_scipy, f" ({type(exc).__name__}: {exc})"
+    return _search_scipy, ""
+
+
+def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSettings, backend: str = "auto",
+                progress=None) -> tuple[list[Row], dict]:
+    """Rows ``limits_search``; also returns each loop's falsification (the MILP incumbents)."""
+    search, why = _backend(backend)
+    lo, hi = joint.deviation_bounds()
+    rows, found = [], {}
+    for name, loop in loops.items():
+        fal = falsify(loop, joint, seed=s.seed)
+        found[name] = fal
+        if not joint.contains(joint.stack(fal.x)):
+            raise BenchmarkCheckError(f"{name}: falsified point leaves the set")
+        for optimizer in s.optimizers:
+            if progress:
+                progress(f"{name} {optimizer} {s.budget}")
+            box = _LimitedBox(loop, joint)
+            t0 = time.perf_counter()
+            label = search(box, lo, hi, optimizer, s.budget, s.seed)
+            base_s = time.perf_counter() - t0
+            ratio = base_s / fal.solve_time
+            peak_ok = fal.value >= box.best
+            time_ok = ratio >= TARGET_RATIO
+            note = (f"{label}{why}, seed {s.seed}, {box.calls} evaluations ({box.sim_s:.3g} s in our simulator): "
+                    f"best {box.best:.4f} Hz; ours {fal.value:.4f} Hz at t = {fal.t_peak:.2f} s in "
+                    f"{fal.simulations} simulations (seeds {', '.join(f'{k} {v:.3f}' for k, v in fal.seed_values.items())}); "
+                    f"target peak ≥ theirs {'met' if peak_ok else 'MISSED'}; target ≤ {TARGET_SIMULATIONS} "
+                    f"simulations {'met' if fal.simulations <= TARGET_SIMULATIONS else 'MISSED'}; target time "
+                    f"≥{TARGET_RATIO:g}× less {'met' if time_ok else f'MISSED ({ratio / TARGET_RATIO:.2f} of it)'}")
+            rows.append(Row("limits_search", f"{name} + diesel limits, dt={loop.dt:g} s, {joint.n_periods}-period "
+                            f"box, {optimizer}, {s.budget} evaluations", fal.solve_time, base_s, note, fal.value,
+                            box.best))
+    return rows, found
+
+
+def _milp_note(c) -> str:
+    return (f"lower {c.lower:.4f} Hz, upper {c.upper:.4f} Hz, gap {100 * c.gap:.2f} %, {c.status} "
+            f"(HiGHS: {c.solver_status}; {c.n_binaries} binaries, {c.n_variables} columns, {c.n_rows} rows; "
+            f"incumbent passed: {c.warm_start})")
+
+
+def milp_rows(loops: dict[str, LimitedLoop], joint: JointSet, incumbents: dict, s: LimitsSettings,
+              progress=None) -> list[Row]:
+    """Rows ``limits_milp`` (dt = DT) and ``limits_milp_dt`` (coarser dt, finest closing one named)."""
+    rows = []
+    for name, loop in loops.items():
+        if progress:
+            progress(f"{name} MILP dt={loop.dt:g}")
+        c = certify(loop, joint, incumbent=incumbents[name], time_limit=s.milp_time_limit, seed=s.seed)
+        met = "met" if c.gap <= 0.01 else "MISSED"
+        rows.append(Row("limits_milp", f"{name} + diesel limits, dt={loop.dt:g} s, {s.milp_time_limit:g} s limit",
+                        c.solve_time, note=_milp_note(c) + f"; target gap ≤ 1 % {met}", ours_peak=c.upper))
+        closed = [loop.dt] if c.gap <= 0.01 else []
+        for dt in s.milp_dts:
+            coarse = limited_loops(dt)[name]
+            if progress:
+                progress(f"{name} MILP dt={dt:g}")
+            cd = certify(coarse, joint, time_limit=s.milp_time_limit, seed=s.seed)
+            if cd.gap <= 0.01:
+                closed.append(dt)
+            rows.append(Row("limits_milp_dt", f"{name} + diesel limits, dt={dt:g} s, {s.milp_time_limit:g} s limit",
+                            cd.solve_time, note=_milp_note(cd), ours_peak=cd.upper))
+        tried = sorted({loop.dt, *s.milp_dts})
+        finest = f"finest closing dt {min(closed):g} s" if closed else "closes at none of the dt tried"
+        rows.append(Row("limits_milp_dt", f"{name}: dt tried {', '.join(f'{d:g}' for d in tried)} s", math.nan,
+                        note=finest))
+    return rows
+
+
+def inactive_rows(joint: JointSet) -> list[Row]:
+    """Rows ``limits_inactive``: wide limits give the linear engine's value as both bounds."""
+    wide = (RateLimit("dP_DG", math.inf), Saturation("dP_DG", -math.inf, math.inf))
+    rows = []
+    for name, loop in limited_loops(DT, wide).items():
+        t0 = time.perf_counter()
+        c = certify(loop, joint)
+        f = falsify(loop, joint)
+        ours_s = time.perf_counter() - t0
+        ref = worst_peak(loop.linear, joint, "df").value
+        err = max(abs(c.lower - ref), abs(c.upper - ref), abs(f.value - ref)) / ref
+        if err > 1e-9:
+            raise BenchmarkCheckError(f"{name}: inactive limits differ from the linear worst case by {err:.2e}")
+        rows.append(Row("limits_inactive", f"{name}, every limit wide", ours_s,
+                        note=f"falsified {f.value:.6f}, lower {c.lower:.6f}, upper {c.upper:.6f} vs linear "
+                             f"{ref:.6f} Hz: largest relative difference {err:.1e} (≤ 1e-9 met)"))
+    return rows
+
+
+def run(s: LimitsSettings = FULL, backend: str = "auto", progress=None) -> list[Row]:
+    """Every row of this benchmark."""
+    joint = test16_box()
+    loops = limited_loops()
+    rows, found = search_rows(loops, joint, s, backend, progress)
+    rows += milp_rows(loops, joint, found, s, progress)
+    return rows + inactive_rows(joint)
+
+
+def main(argv=None) -> int:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(prog="python -m tests.benchmarks.bench_limits", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("wc-out/paper"), help="folder of benchmarks_limits.csv")
+    ap.add_argument("--quick", action="store_true", help="small budgets, a smoke run")
+    ap.add_argument("--backend", choices=("auto", "psy-taliro", "scipy"), default="auto")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    print(lscpu_head(), file=sys.stderr)
+    try:
+        rows = run(QUICK if args.quick else FULL, args.backend,
+                   lambda m: print(f"[bench_limits {time.perf_counter() - t0:6.1f} s] {m}", file=sys.stderr, flush=True))
+    except BenchmarkCheckError as exc:
+        print(f"bench_limits: check failed: {exc}", file=sys.stderr)
+        return 2
+    path = write_csv(rows, args.out / "benchmarks_limits.csv")
+    print(format_table(rows))
+    print(f"\nwrote {path} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
