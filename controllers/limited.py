@@ -29,7 +29,7 @@ from .pid import PID, Integral
 from .simulate import Response, SimulationError, simulate
 
 __all__ = ["LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop",
-           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient", "piece_slopes",
+           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient",
            "element_step"]
 
 LFC_LIMIT_SIGNALS = ("df_gov", "u", "u_gov", "x_gov", "dP_DG")
@@ -253,36 +253,65 @@ def correction(loop: LimitedLoop, base: np.ndarray) -> tuple[np.ndarray, np.ndar
     a, bw, cr, dr = loop.matrices()
     forms = loop.forms()
     n_sig, batch, n = base.shape
-    w = np.zeros_like(base)
-    raw = base.copy()
     modes = tuple(np.zeros((n, batch), np.int8) for chain in forms for _ in chain)
-    # One scenario runs on Python floats: numpy's per-call overhead would dominate its few flops.
-    clip = _clip_scalar if batch == 1 else _clip_batch
-    states = [0.0 if batch == 1 else np.zeros(batch) for chain in forms for _ in chain]
-    z = np.zeros(a.shape[0]) if batch == 1 else np.zeros((a.shape[0], batch))
-    b_k = base[:, 0, :].T.copy() if batch == 1 else None
-    w_k = np.zeros(n_sig) if batch == 1 else None
-    feeds = [bool(i) and bool(dr[i, :i].any()) for i in range(n_sig)]
     index, e = [], 0
     for chain in forms:  # (element index, form) of the elements that act
         index.append([(e + j, f) for j, f in enumerate(chain) if not f.inactive])
         e += len(chain)
+    feeds = [bool(i) and bool(dr[i, :i].any()) for i in range(n_sig)]
     # Before the first non-zero raw sample every element maps 0 to 0 from its zero state.
-    for k in range(_first_nonzero(base), n):
-        r_k = (b_k[k] + cr @ z).tolist() if batch == 1 else base[:, :, k] + cr @ z
+    first = _first_nonzero(base)
+    if batch == 1:
+        w, raw = _recursion_one(a, bw, cr, dr, index, feeds, base[:, 0, :], modes, first)
+        return w[:, None, :], raw[:, None, :], modes
+    w = np.zeros_like(base)
+    raw = base.copy()
+    states = [np.zeros(batch) for chain in forms for _ in chain]
+    z = np.zeros((a.shape[0], batch))
+    for k in range(first, n):
+        r_k = base[:, :, k] + cr @ z
         for i, chain in enumerate(index):
             r = r_k[i] + (dr[i, :i] @ w[:i, :, k]) if feeds[i] else r_k[i]
             x = r
             for e, f in chain:
-                x, states[e], modes[e][k] = _apply(f, x, states[e], clip)
+                x, states[e], modes[e][k] = _apply(f, x, states[e], _clip_batch)
             raw[i, :, k] = r
             w[i, :, k] = x - r
-        if batch == 1:
-            w_k[:] = w[:, 0, k]
-            z = a @ z + bw @ w_k
-        else:
-            z = a @ z + bw @ w[:, :, k]
+        z = a @ z + bw @ w[:, :, k]
     return w, raw, modes
+
+
+def _recursion_one(a, bw, cr, dr, index, feeds, base, modes, first) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`correction` for one scenario on Python floats: numpy's per-call overhead would
+    dominate the few flops of a sample. Returns w and raw, (n_signals, n_samples)."""
+    n_sig, n = base.shape
+    n_x = a.shape[0]
+    stacked = np.vstack([cr, a])  # one product gives the raw signals' state part and A z
+    w_all, raw_all = np.zeros((n, n_sig)), base.T.copy()
+    base_t = base.T.tolist()
+    states = [0.0] * len(modes)
+    z = np.zeros(n_x)
+    dr_rows = dr.tolist()
+    for k in range(first, n):
+        sz = stacked @ z
+        r_state = sz[:n_sig].tolist()
+        w_k = [0.0] * n_sig
+        b_k = base_t[k]
+        for i, chain in enumerate(index):
+            r = b_k[i] + r_state[i]
+            if feeds[i]:
+                r += sum(dr_rows[i][j] * w_k[j] for j in range(i))
+            x = r
+            for e, f in chain:
+                x, states[e], modes[e][k] = _apply(f, x, states[e], _clip_scalar)
+            raw_all[k, i] = r
+            w_k[i] = x - r
+        if any(w_k):
+            w_all[k] = w_k
+            z = sz[n_sig:] + bw @ w_all[k]
+        else:
+            z = sz[n_sig:]
+    return w_all.T.copy(), raw_all.T.copy()
 
 
 def _clip_scalar(x: float, lo: float, hi: float) -> tuple[float, int]:
@@ -311,17 +340,8 @@ def _apply(f: ClipForm, x, s, clip):
     return y, s_next, mode
 
 
-def piece_slopes(f: ClipForm, mode: int) -> tuple[float, float]:
-    """(a, b) of one element on its active piece: δy = a·δx + b·δs.
-
-    On the pass piece (mode 0) a pass element passes its input and a dead element holds its
-    state; on a bound the roles swap.
-    """
-    passes = (mode == 0) != f.dead
-    return (1.0, 0.0) if passes else (0.0, f.beta)
-
-
-def sample_gradient(loop: LimitedLoop, result: LimitedResponse, output: str, k: int, scenario: int = 0) -> np.ndarray:
+def sample_gradient(loop: LimitedLoop, result: LimitedResponse, output: str, k: int, scenario: int = 0,
+                    first: int = 0) -> np.ndarray:
     """Gradient of ``output[k]`` with respect to every disturbance sample, on the active pieces.
 
     With the pieces of ``result`` fixed the limited loop is linear time-varying; one backward
@@ -339,6 +359,8 @@ def sample_gradient(loop: LimitedLoop, result: LimitedResponse, output: str, k: 
         The sample of ``output``.
     scenario : int
         The batch row of ``result``.
+    first : int
+        Earliest sample whose gradient is wanted (earlier columns stay zero).
 
     Returns
     -------
@@ -357,36 +379,46 @@ def sample_gradient(loop: LimitedLoop, result: LimitedResponse, output: str, k: 
                                                                       for s in loop.signals]]
     d_raw_d = d[np.ix_(ri, di)]
     forms = loop.forms()
-    modes = [m[:, scenario] for m in result.modes]
     n = result.t.size
+    n_x, n_s = a.shape[0], len(forms)
+    stacked = np.vstack([a.T, bw.T, bd.T])  # one product gives Aᵀλ, B_wᵀλ and B_dᵀλ
+    raw_back = np.hstack([cr, d_raw_d]).T  # (n_x + n_d, n_s): the raw signals' adjoint into λ and ∂/∂d
+    dr_rows = dr.tolist()
+    # Per element and sample, the slopes of its active piece, as Python floats.
+    chains, e = [], 0
+    for chain in forms:
+        entries = []
+        for q, f in enumerate(chain):
+            if not f.inactive:
+                passes = (result.modes[e + q][:, scenario] == 0) != f.dead
+                entries.append((f.carry_y, f.carry_s, e + q, passes.astype(float).tolist(),
+                                np.where(passes, 0.0, f.beta).tolist()))
+        chains.append(entries[::-1])
+        e += len(chain)
     grad = np.zeros((len(di), n))
-    lam_z = np.zeros(a.shape[0])
-    lam_s = [0.0] * len(modes)
-    for j in range(k, -1, -1):
-        g_w = bw.T @ lam_z
-        g_d = bd.T @ lam_z
-        new_z = a.T @ lam_z
+    lam_z = np.zeros(n_x)
+    lam_s = [0.0] * e
+    for j in range(k, first - 1, -1):
+        v = stacked @ lam_z
+        g_w = v[n_x:n_x + n_s].tolist()
         if j == k:
-            g_w, g_d, new_z = g_w + d_out_w, g_d + d_out_d, new_z + c_out
-        e_end = len(modes)
-        for i in range(len(forms) - 1, -1, -1):
-            chain = forms[i]
-            e_end -= len(chain)
+            v[:n_x] += c_out
+            v[n_x + n_s:] += d_out_d
+            g_w = [g + x for g, x in zip(g_w, d_out_w.tolist())]
+        r_bars = [0.0] * n_s
+        for i in range(n_s - 1, -1, -1):
             x_bar = g_w[i]  # adjoint of the chain output y_i; w_i = y_i − r_i
-            for q in range(len(chain) - 1, -1, -1):
-                f, e = chain[q], e_end + q
-                if f.inactive:
-                    continue
-                x_bar += f.carry_y * lam_s[e]
-                slope, shift = piece_slopes(f, int(modes[e][j]))
-                lam_s[e] = shift * x_bar + f.carry_s * lam_s[e]
-                x_bar = slope * x_bar
+            for carry_y, carry_s, el, slope, shift in chains[i]:
+                x_bar += carry_y * lam_s[el]
+                lam_s[el] = shift[j] * x_bar + carry_s * lam_s[el]
+                x_bar *= slope[j]
             r_bar = x_bar - g_w[i]
-            new_z += cr[i] * r_bar
-            g_d = g_d + d_raw_d[i] * r_bar
-            g_w[:i] += dr[i, :i] * r_bar
-        grad[:, j] = g_d
-        lam_z = new_z
+            r_bars[i] = r_bar
+            for jj in range(i):
+                g_w[jj] += dr_rows[i][jj] * r_bar
+        back = raw_back @ np.array(r_bars) if n_s else np.zeros(n_x + len(di))
+        lam_z = v[:n_x] + back[:n_x]
+        grad[:, j] = v[n_x + n_s:] + back[n_x:]
     return grad
 
 

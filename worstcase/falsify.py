@@ -113,10 +113,10 @@ class _Search:
 
 def _period_gradient(search: _Search, r: LimitedResponse, k: int, sign: float, n_z: int) -> np.ndarray:
     """sign·∂ y[k]/∂ z, the per-sample gradient summed over each period (zeros for auxiliaries)."""
-    g = sample_gradient(search.loop, r, search.output, k)
     grid = search.joint.grid
     q = round(grid.tau / search.loop.dt)
     lead = round(grid.t0 / grid.tau) * q
+    g = sample_gradient(search.loop, r, search.output, k, first=lead)
     n_p = grid.n_periods
     idx = np.minimum((np.arange(g.shape[1]) - lead) // q, n_p - 1)
     out = np.zeros(n_z)
