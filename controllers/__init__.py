@@ -30,13 +30,13 @@ __all__ = [
 from .limits import (DIESEL_GOVERNOR_DEADBAND, DIESEL_GRC, DIESEL_LIMITS, DIESEL_OUTPUT_LIMIT, LIMIT_TYPES, Backlash,
                      ClipForm, Deadband, EnergyLimit, LimitElement, LimitError, RateLimit, Saturation, limit_type,
                      register_limit)
-from .limited import (LFC_LIMIT_SIGNALS, LimitedLoop, LimitedResponse, correction_name, lfc_limited_loop, raw_name,
-                      simulate_limited, tap_signals)
+from .limited import (LFC_LIMIT_SIGNALS, LimitedLoop, LimitedResponse, correction_name, lfc_limited_loop,
+                      limited_loop, raw_name, simulate_limited, tap_signals)
 
 __all__ += [
     "LimitError", "ClipForm", "LimitElement", "Saturation", "RateLimit", "Deadband", "Backlash", "EnergyLimit",
     "LIMIT_TYPES", "register_limit", "limit_type",
     "DIESEL_GOVERNOR_DEADBAND", "DIESEL_GRC", "DIESEL_OUTPUT_LIMIT", "DIESEL_LIMITS",
-    "LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop", "simulate_limited",
-    "raw_name", "correction_name",
+    "LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop", "limited_loop",
+    "simulate_limited", "raw_name", "correction_name",
 ]

@@ -29,7 +29,8 @@ from .pid import PID, Integral
 from .simulate import Response, SimulationError, simulate
 
 __all__ = ["LimitedLoop", "LimitedResponse", "LFC_LIMIT_SIGNALS", "tap_signals", "lfc_limited_loop",
-           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient",
+           "simulate_limited", "raw_name", "correction_name", "correction", "sample_gradient", "lfc_blocks",
+           "limited_loop",
            "element_step"]
 
 LFC_LIMIT_SIGNALS = ("df_gov", "u", "u_gov", "x_gov", "dP_DG")
@@ -463,17 +464,20 @@ def _base_tf(base: Integral | PID) -> ct.TransferFunction:
     return base.tf()
 
 
-def lfc_blocks(p: LFCParameters, base: Integral | PID, dobc: DOBC | None) -> list[ct.StateSpace]:
+def lfc_blocks(p: LFCParameters, base: Integral | PID, dobc: DOBC | None,
+               extra_power: Sequence[str] = ()) -> list[ct.StateSpace]:
     """The LFC loop of :func:`controllers.lfc_loop` as a diagram of single-signal blocks.
 
     Every signal of :data:`LFC_LIMIT_SIGNALS` is produced by exactly one block, so that
     :func:`tap_signals` can cut it; the cut measurement is ``m``/``y`` as in ``lfc_loop``.
+    ``extra_power`` names further power injections [p.u.] added at the power balance (a
+    battery's, produced by blocks the caller adds).
     """
     blocks = [
         _lag(p.T_g, "u_gov", "x_gov"), _lag(p.T_d, "x_gov", "dP_DG"),
         _lag(p.T_vsc, "dP_pv", "x_vsc"), _lag(p.T_lc, "x_vsc", "dP_pv_inj"),
         _lag(p.T_p, "dP_net", "df", gain=p.K_p),
-        ct.summing_junction(["dP_DG", "dP_pv_inj", "-dP_L"], "dP_net", name="node"),
+        ct.summing_junction(["dP_DG", "dP_pv_inj", *extra_power, "-dP_L"], "dP_net", name="node"),
         _static(1.0, "df", "y"), _static(1.0, "m", "df_gov"), _static(1.0 / p.R, "df_gov", "droop"),
         ct.summing_junction(["u", "-droop"], "u_gov", name="blk_u_gov"),
         ct.ss(-_base_tf(base), inputs=["m"], outputs=["u_b"], name="base"),
@@ -482,6 +486,37 @@ def lfc_blocks(p: LFCParameters, base: Integral | PID, dobc: DOBC | None) -> lis
     if dobc is None:
         return blocks + [_static(1.0, "u_b", "u")]
     return blocks + [dobc.observer(y="m", u="u"), ct.summing_junction(["u_b", "-d_hat"], "u", name="blk_u")]
+
+
+def limited_loop(blocks: Sequence[ct.StateSpace], disturbances: Sequence[str], outputs: Sequence[str],
+                 tapped: Sequence[str], limits: Sequence[LimitElement] = (), *, name: str, dt: float,
+                 delay: float = 0.0, linear: ClosedLoop | None = None) -> LimitedLoop:
+    """A limited loop from a block diagram with the measurement cut ``y → m`` (as :func:`close_loop`).
+
+    Parameters
+    ----------
+    blocks : sequence of control.StateSpace
+        Continuous blocks with named signals; ``m`` is the (delayed) measurement input, ``y`` its source.
+    disturbances, outputs : sequence of str
+        The loop's inputs and outputs.
+    tapped : sequence of str
+        The signals limits may act on (each produced by exactly one block).
+    limits : sequence of LimitElement
+        The elements.
+    name, dt, delay
+        As for :func:`close_loop`.
+    linear : ClosedLoop, optional
+        The linear loop, when the caller has the engine's own (default: the untapped diagram, closed).
+    """
+    ins, outs = list(disturbances), list(outputs)
+    if linear is None:
+        plain = ct.interconnect(list(blocks), inputs=ins + ["m"], outputs=outs + ["y"])
+        linear = close_loop(plain, ins, outs, name=name, dt=dt, delay=delay)
+    corrections = [correction_name(s) for s in tapped]
+    raws = [raw_name(s) for s in tapped]
+    open_sys = ct.interconnect(tap_signals(blocks, tapped), inputs=ins + corrections + ["m"], outputs=outs + raws + ["y"])
+    split = close_loop(open_sys, ins + corrections, outs + raws, name=name + " [split]", dt=dt, delay=delay)
+    return LimitedLoop(linear, split, tuple(limits))
 
 
 def lfc_limited_loop(params: LFCParameters = APPENDIX_A_LFC, base: Integral | PID = Integral(0.2),
@@ -503,12 +538,6 @@ def lfc_limited_loop(params: LFCParameters = APPENDIX_A_LFC, base: Integral | PI
         Inputs ``dP_pv``, ``dP_L``; the outputs of ``lfc_loop``.
     """
     linear = lfc_loop(params, base, dobc, delay=delay, dt=dt)
-    blocks = tap_signals(lfc_blocks(params, base, dobc), LFC_LIMIT_SIGNALS)
-    disturbances = ["dP_pv", "dP_L"]
-    corrections = [correction_name(s) for s in LFC_LIMIT_SIGNALS]
-    outputs = list(linear.outputs) + [raw_name(s) for s in LFC_LIMIT_SIGNALS]
-    open_sys = ct.interconnect(blocks, inputs=disturbances + corrections + ["m"], outputs=outputs + ["y"])
-    split = close_loop(open_sys, disturbances + corrections, outputs, name=linear.name + " [split]", dt=dt,
-                       delay=delay)
-    return LimitedLoop(linear, split, tuple(limits))
+    return limited_loop(lfc_blocks(params, base, dobc), ["dP_pv", "dP_L"], list(linear.outputs), LFC_LIMIT_SIGNALS,
+                        limits, name=linear.name, dt=dt, delay=delay, linear=linear)
 

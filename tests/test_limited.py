@@ -125,3 +125,27 @@ def test_gradient_matches_finite_differences():
 def test_bad_limits_are_named(limits, message):
     with pytest.raises(LimitError, match=message):
         lfc_limited_loop(limits=limits, dt=0.01)
+
+
+def test_battery_example_limits_power_and_energy():
+    """examples.battery_limits: its linear part is the example's microgrid closed by plant_loop, and
+    with tight limits the battery power stays in its band and its energy dt·Σ P in its band."""
+    from controllers import EnergyLimit, Integral, plant_loop, rename_signals
+    from examples.battery_limits import battery_loop
+    from examples.pv_diesel_battery import microgrid
+
+    limits = (Saturation("P_battery", -0.03, 0.03), EnergyLimit("P_battery", -0.008, 0.008))
+    loop = battery_loop(limits, dt=0.01)
+    step = {"dP_L": PiecewiseConstant.step(0.15, 1.0, 0.1, HORIZON)}
+    ref = plant_loop(rename_signals(microgrid(), {"dP_pv": "P_solar", "dP_L": "P_load", "df": "freq"}), Integral(0.2),
+                     dt=0.01)
+    a, b = simulate(loop.linear, step, HORIZON), simulate(ref, step, HORIZON)
+    for o in ("df", "P_battery"):  # two assemblies of one continuous loop: rounding of two ZOHs
+        assert np.max(np.abs(a[o] - b[o])) <= 1e-10 * np.max(np.abs(b[o]))
+    r = simulate_limited(loop, step, HORIZON)
+    p_bat = r.limited["P_battery"][0]
+    assert np.max(np.abs(a["P_battery"])) > 0.06 and np.any(r.active("P_battery"))
+    assert np.max(np.abs(p_bat)) <= 0.03 + 1e-15
+    energy = 0.01 * np.cumsum(p_bat)
+    assert energy.min() >= -0.008 - 1e-12 and energy.max() <= 0.008 + 1e-12
+    assert np.max(np.abs(energy)) >= 0.008 - 1e-12  # the energy limit binds
