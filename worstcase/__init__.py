@@ -24,9 +24,10 @@ __all__ = [
     "register_family",
 ]
 
-from .falsify import TRUST_MIN, Falsification, SetExitError, complete_auxiliaries, falsify
+from .falsify import (PEAK_CANDIDATES, TRUST_GROWTH, TRUST_MIN, TRUST_SHRINK, Falsification, SetExitError,
+                      complete_auxiliaries, falsify)
 
-__all__ += ["Falsification", "falsify", "TRUST_MIN", "SetExitError"]
+__all__ += ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "PEAK_CANDIDATES", "SetExitError"]
 
 from .milp import CERTIFIED_GAP, Certificate, CertificateError, certify
 

@@ -13,9 +13,12 @@ best start it improves by sequential linear programming. Each step is
    trust region about the current point, solved by HiGHS.
 
 A step that raises the simulated peak is taken and doubles the trust region; one that does
-not halves it. The LP's points satisfy the set's constraints, so every iterate lies in the
-set (checked with :meth:`JointSet.contains`). Deterministic for a seed. The result is a
-lower bound: the simulated peak of a point of the set, never a worst case.
+not halves it. When the LP sees no ascent, or the trust region falls below ``trust_min``, the
+search linearises the next of the trajectory's ``peak_candidates`` largest peaks instead (a
+later peak of a growing oscillation may be raised where the largest cannot). The LP's points
+satisfy the set's constraints, so every iterate lies in the set (checked with
+:meth:`JointSet.contains`). Deterministic for a seed. The result is a lower bound: the
+simulated peak of a point of the set, never a worst case.
 """
 
 from __future__ import annotations
@@ -34,10 +37,15 @@ from .peak import worst_peak
 from .response import to_inputs
 from .sets import JointSet
 
-__all__ = ["Falsification", "falsify", "TRUST_MIN", "SetExitError", "complete_auxiliaries"]
+__all__ = ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "PEAK_CANDIDATES", "SetExitError",
+           "complete_auxiliaries"]
 
 TRUST_MIN = 1e-3
-"""Smallest trust region, as a fraction of each coordinate's box width; below it the search stops."""
+"""Smallest trust region, as a fraction of each coordinate's box width; below it the search moves on."""
+TRUST_GROWTH, TRUST_SHRINK = 2.0, 2.0
+"""Trust-region factors after a step that raises the peak (×2, at most 1) and one that does not (÷2)."""
+PEAK_CANDIDATES = 2
+"""Local maxima of |y| (largest first, one period apart) whose linearisation the search tries in turn."""
 
 
 class SetExitError(RuntimeError):
@@ -111,6 +119,20 @@ class _Search:
         return value, r, k, sign
 
 
+def _peak_candidates(y: np.ndarray, k0: int, count: int, spacing: int) -> list[tuple[int, float]]:
+    """The ``count`` largest local maxima of |y| from sample k0 on, at least ``spacing`` samples apart,
+    largest first, with their signs."""
+    a = np.abs(y)
+    ks = [k for k in range(k0, a.size) if a[k] >= a[k - 1] and (k + 1 == a.size or a[k] >= a[k + 1])]
+    out: list[int] = []
+    for k in sorted(ks, key=lambda k: -a[k]):
+        if all(abs(k - j) >= spacing for j in out):
+            out.append(k)
+        if len(out) == count:
+            break
+    return [(k, 1.0 if y[k] >= 0 else -1.0) for k in out]
+
+
 def _period_gradient(search: _Search, r: LimitedResponse, k: int, sign: float, n_z: int) -> np.ndarray:
     """sign·∂ y[k]/∂ z, the per-sample gradient summed over each period (zeros for auxiliaries)."""
     grid = search.joint.grid
@@ -160,7 +182,8 @@ def _seeds(loop: LimitedLoop, joint: JointSet, form, output: str, n_random: int,
 
 
 def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simulations: int = 400,
-            n_random_seeds: int = 2, seed: int = 0, trust: float = 1.0, trust_min: float = TRUST_MIN) -> Falsification:
+            n_random_seeds: int = 2, seed: int = 0, trust: float = 1.0, trust_min: float = TRUST_MIN,
+            peak_candidates: int = PEAK_CANDIDATES) -> Falsification:
     """A lower bound on the worst peak |output| of a limited loop over ``joint`` (module docstring).
 
     Parameters
@@ -180,7 +203,9 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simul
     trust : float
         Initial trust region, a fraction of each coordinate's box width (0, 1].
     trust_min : float
-        Stop once the trust region falls below this fraction.
+        Move to the next peak candidate once the trust region falls below this fraction.
+    peak_candidates : int
+        Peaks of the current trajectory whose linearisation is tried in turn (>= 1).
 
     Returns
     -------
@@ -194,6 +219,8 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simul
         raise ValueError(f"falsify: trust={trust!r}, trust_min={trust_min!r} must satisfy 0 < trust_min <= trust <= 1")
     if output not in loop.outputs:
         raise ValueError(f"falsify: output={output!r} not in loop outputs {list(loop.outputs)}")
+    if not (isinstance(peak_candidates, int) and peak_candidates >= 1):
+        raise ValueError(f"falsify: peak_candidates={peak_candidates!r} must be an int >= 1")
     t0 = time.perf_counter()
     form = joint.inequality_form()
     k0 = int(round(joint.grid.t0 / loop.dt)) + 1
@@ -204,19 +231,26 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simul
     value, z, r, k, sign = search.best
     width = form.hi - form.lo
     aux = np.arange(form.n_z) >= form.n_x
-    while search.sims < max_simulations and trust >= trust_min:
-        g = _period_gradient(search, r, k, sign, form.n_z)
+    start_trust = trust
+    targets = _peak_candidates(r[output][0], k0, peak_candidates, round(joint.grid.tau / loop.dt))
+    while search.sims < max_simulations and targets:
+        k_t, sign_t = targets[0]
+        g = _period_gradient(search, r, k_t, sign_t, form.n_z)
         lo = np.where(aux, form.lo, np.maximum(form.lo, z - trust * width))
         hi = np.where(aux, form.hi, np.minimum(form.hi, z + trust * width))
         z_new = _lp(form, g, lo, hi)
-        if g @ (z_new - z) <= 1e-12 * max(1.0, abs(value)):
-            break  # the LP sees no ascent on these pieces: a stationary point of the linearisation
-        new_value, r_new, k_new, sign_new = search.evaluate(z_new)
-        if new_value > value:
-            value, z, r, k, sign = new_value, z_new, r_new, k_new, sign_new
-            trust = min(1.0, 2.0 * trust)
-        else:
-            trust /= 2.0
+        # No predicted ascent (a stationary point on these pieces) or no room left: the next peak.
+        stalled = g @ (z_new - z) <= 1e-12 * max(1.0, abs(value))
+        if not stalled:
+            new_value, r_new, k_new, sign_new = search.evaluate(z_new)
+            if new_value > value:
+                value, z, r, k, sign = new_value, z_new, r_new, k_new, sign_new
+                trust = min(1.0, TRUST_GROWTH * trust)
+                targets = _peak_candidates(r[output][0], k0, peak_candidates, round(joint.grid.tau / loop.dt))
+                continue
+            trust /= TRUST_SHRINK
+        if stalled or trust < trust_min:
+            targets, trust = targets[1:], start_trust
     value, z, r, k, _ = search.best
     x = joint.split(z[: joint.size])
     return Falsification(value, float(r.t[k]), tuple(np.array(p) for p in x), to_inputs(joint, z[: joint.size]), r,
