@@ -64,11 +64,12 @@ ELEMENTS = st.one_of(
 
 
 @settings(max_examples=6, deadline=None)
-@given(limits=st.lists(ELEMENTS, min_size=1, max_size=2), lo=st.floats(-0.3, 0.0), width=st.floats(0.05, 0.4),
+# The box holds the forecast 0 (a BudgetSet refuses a forecast outside its box) and is >= 0.05 p.u. wide.
+@given(limits=st.lists(ELEMENTS, min_size=1, max_size=2), lo=st.floats(-0.3, -0.025), hi=st.floats(0.025, 0.3),
        dobc=st.booleans())
-def test_lower_never_exceeds_upper(limits, lo, width, dobc):
+def test_lower_never_exceeds_upper(limits, lo, hi, dobc):
     loop = lfc_limited_loop(dobc=lfc_dobc() if dobc else None, limits=limits, dt=0.1)
-    joint = JointSet((BudgetSet("dP_L", PeriodGrid(0.5, 1.5, 0.5), 0.0, lo, lo + width),))
+    joint = JointSet((BudgetSet("dP_L", PeriodGrid(0.5, 1.5, 0.5), 0.0, lo, hi),))
     cert = certify(loop, joint, time_limit=3.0)
     assert cert.lower <= cert.upper
     assert (cert.status == "worst case") == (cert.gap <= 0.01)
