@@ -27,3 +27,12 @@ __all__ = [
     "ConstraintFamily", "IncrementStats", "Box", "Budget", "Ramp", "TotalVariation", "LinearCoupling", "FAMILIES",
     "register_family",
 ]
+
+from .falsify import (PEAK_CANDIDATES, TRUST_GROWTH, TRUST_MIN, TRUST_SHRINK, Falsification, SetExitError,
+                      complete_auxiliaries, falsify)
+
+__all__ += ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "PEAK_CANDIDATES", "SetExitError"]
+
+from .milp import CERTIFIED_GAP, Certificate, CertificateError, certify
+
+__all__ += ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "complete_auxiliaries"]
