@@ -23,6 +23,7 @@ from .kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .plant_spec import MODEL_KEYS, PlantSpec
 from .settings import PaperSettings
+from .channels import ChannelCoupling, ChannelSet, ChannelWorstCase
 from .sources import SOURCE_TYPES
 from .tune_spec import TuneSpec
 from .user_models import HARNESS_SIGNALS
@@ -136,6 +137,10 @@ def spec_reference() -> str:
             rows.append(("INPUT", "`0.0`", f"Step amplitude of a loop input, keyed by its name ({inputs}, or a "
                                            "model's input) [input unit]."))
         lines += _table(rows)
+        if cls is ChannelWorstCase:
+            lines += ["#### `[sources.channels.NAME]`: one table per channel (a loop input)", ""]
+            lines += _table(_class_rows(ChannelSet, skip=("name",)))
+            lines += ["#### `[[sources.couplings]]`", ""] + _table(_class_rows(ChannelCoupling))
     lines += ["## `[grid]`", "", "`PATH = [values]` axes (cartesian product, last fastest) and `[[grid.zip]]` groups of",
               "equal-length lists varied together.", ""]
     lines += ["## `[metrics]`", "", "`names = [...]`: a subset of the plant type's metrics (default: all).", ""]

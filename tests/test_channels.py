@@ -22,7 +22,7 @@ from andes_examples import ANDES_EXAMPLES, ANDES_MISSING
 from campaigns import cli
 from campaigns.scenarios import worst_case_set
 from campaigns.sources import WorstCaseSource
-from campaigns.spec import SpecError
+from campaigns.spec import SpecError, load_spec, spec_to_dict, to_toml
 from worstcase import BudgetSet, JointSet, PeriodGrid
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -271,3 +271,24 @@ def test_an_andes_case_whose_power_flow_fails_is_one_line(monkeypatch):
     with pytest.raises(SpecError, match="the power flow does not converge") as err:
         PlantSpec(None, (), "examples.andes_grid:linearised", (), params, None, (), str(ROOT))
     assert "\n" not in str(err.value) and "parameters=" in str(err.value)
+
+
+def test_show_writes_a_channels_spec_that_reads_back_equal(tmp_path):
+    extra = '[[sources.couplings]]\ntype = "together"\nchannels = ["dP_a", "dP_b"]\nspread = 0.01\n'
+    spec = load_spec(_spec(tmp_path, replay='replay = "grid3:replay"', extra=extra))
+    again_path = tmp_path / "again.toml"
+    again_path.write_text(to_toml(spec_to_dict(spec)), encoding="utf-8")
+    again = load_spec(again_path)
+    assert again.sources == spec.sources
+    src = again.sources[0]
+    assert [c.name for c in src.channels] == ["dP_a", "dP_b"] and src.couplings[0].spread == 0.01
+    assert src.set == "box/budget+coupled" and src.replay == "grid3:replay"
+
+
+def test_a_grid_varies_the_scale_of_every_channel_and_coupling(tmp_path):
+    extra = '[[sources.couplings]]\ntype = "sum"\nchannels = ["dP_a", "dP_b"]\nupper = 0.02\n\n[grid]\n' \
+            '"sources.loads.scale" = [0.5, 1.0]\n'
+    out = _run(tmp_path, extra=extra)
+    values = pd.read_csv(out / "worst_outputs.csv").value.to_numpy()
+    # Every limit × k scales the set to k·S: the worst peak of a linear loop scales by k (1e-6: LP tolerance).
+    assert values[0] == pytest.approx(0.5 * values[1], rel=1e-6)

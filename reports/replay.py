@@ -1,0 +1,115 @@
+"""The report's replay section: the worst case replayed in the model's own simulator beside the linear prediction.
+
+Reads ``replay.csv`` (written by a ``type = "channels"`` source with ``replay``; columns
+``scenario, controller, item, case, output, unit, t, linear, replay``) and states, per worst
+case and output, the peak |y| of the linear prediction and of the replay, their times and
+the differences; one figure per worst case overlays both for the output that attains the
+worst case. A difference at the set's full amplitude is the nonlinearity the linear
+certificate does not cover: it is shown, not hidden. The section is left out without
+``replay.csv``.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from . import tables
+from ._paths import safe_child
+from .figures import RC_PARAMS, figure_to_svg
+from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
+
+__all__ = ["REPLAY_FILE", "peak_comparison", "replay_section", "replay_svg"]
+
+REPLAY_FILE = "replay.csv"
+"""The long table of replays beside their linear predictions (campaigns.channel_results)."""
+
+_TEXT = {c: "string" for c in ("scenario", "controller", "item", "case", "output", "unit")}
+
+
+def _peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Signed value and time [s] of the largest |y| (the first sample attaining it)."""
+    k = int(np.argmax(np.abs(y)))
+    return float(y[k]), float(t[k])
+
+
+def peak_comparison(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per worst case and output: linear and replayed peaks, their times and differences.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        ``replay.csv``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``case, controller, output, unit, linear_peak, linear_t_s, replay_peak, replay_t_s,
+        peak_diff_pct`` (100·(|replay| − |linear|)/|linear|; NaN for a zero linear peak) and
+        ``t_diff_s`` (replay − linear) [s], in the file's order.
+    """
+    rows = []
+    for (item, output), g in frame.groupby(["item", "output"], sort=False):
+        t = g["t"].to_numpy(float)
+        lin, t_lin = _peak(t, g["linear"].to_numpy(float))
+        rep, t_rep = _peak(t, g["replay"].to_numpy(float))
+        diff = 100.0 * (abs(rep) - abs(lin)) / abs(lin) if lin != 0 else float("nan")
+        first = g.iloc[0]
+        rows.append({"case": first["case"], "controller": first["controller"], "output": output,
+                     "unit": first["unit"], "linear_peak": lin, "linear_t_s": t_lin, "replay_peak": rep,
+                     "replay_t_s": t_rep, "peak_diff_pct": diff, "t_diff_s": t_rep - t_lin})
+    return pd.DataFrame(rows)
+
+
+def replay_svg(g: pd.DataFrame, title: str, key: str) -> str | None:
+    """The linear prediction and the replay of one output over time (None for an empty frame)."""
+    if g.empty:
+        return None
+    unit = str(g["unit"].iloc[0])
+    with matplotlib.rc_context(RC_PARAMS):
+        fig = Figure(figsize=(7.0, 2.8), layout="constrained")
+        ax = fig.subplots()
+        ax.plot(g["t"], g["linear"], label="linear prediction", color="#1f77b4", linewidth=1.2)
+        ax.plot(g["t"], g["replay"], label="replay", color="#d62728", linewidth=1.0, linestyle="--")
+        ax.set(xlabel="t [s]", ylabel=f"{g['output'].iloc[0]} [{unit}]", title=title)
+        ax.legend(loc="best", fontsize=7)
+        return figure_to_svg(fig, key, title)
+
+
+def _sentence(cmp: pd.DataFrame) -> str:
+    worst = cmp.loc[cmp["peak_diff_pct"].abs().idxmax()] if cmp["peak_diff_pct"].notna().any() else cmp.iloc[0]
+    return (f"The worst disturbance of each source was replayed in the model's own simulator. The largest "
+            f"difference in peak is {worst['peak_diff_pct']:+.3g} % ({worst['output']}, {worst['case']}: "
+            f"{worst['replay_peak']:.5g} {worst['unit']} at {worst['replay_t_s']:.4g} s replayed, "
+            f"{worst['linear_peak']:.5g} at {worst['linear_t_s']:.4g} s predicted). The linear certificate holds for "
+            "the linearisation; the difference is the nonlinearity it does not cover.")
+
+
+def replay_section(b: SectionBuilder) -> Section | None:
+    """The replay section: one sentence, the peak comparison table, one figure per worst case."""
+    path = safe_child(b.data.folder, REPLAY_FILE)
+    if not path.is_file():
+        return None
+    frame = pd.read_csv(path, dtype=_TEXT)
+    if frame.empty:
+        return None
+    cmp = peak_comparison(frame)
+    blocks: list[Block | None] = [text_block(_sentence(cmp)), Block("table", tables.frame_table(
+        cmp, "Peak |y| predicted by the linear model and replayed (difference in % of the linear peak; time of "
+             "peak replay − linear)", max_rows=b.max_rows))]
+    results = b.data.results
+    # The output that attains each worst case (results.csv); ids compared as text (an id may be all digits).
+    worst = (dict(zip(results["item"].astype(str), results["output"].astype(str)))
+             if {"item", "output"} <= set(results.columns) else {})
+    for item, g in frame.groupby("item", sort=False):
+        output = worst.get(str(item), g["output"].iloc[0])
+        one = g[g["output"] == output]
+        title = f"{one['case'].iloc[0]} / {one['controller'].iloc[0]}: {output}"
+        blocks.append(b.figure(replay_svg, one, title, caption=f"{title}: the worst disturbance's linear prediction "
+                                                               "and its replay."))
+    return make_section("replay", "Replay in the source simulator", blocks)
+
+
+register_section("replay", replay_section, 125)  # beside the worst scenarios (130)
