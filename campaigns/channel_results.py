@@ -46,7 +46,8 @@ def worst_over_channels(loop, item, columns: tuple[str, str]):
     horizon = item.scenario.loop.horizon
     joint = joint_set(src.channels, src.couplings, tau=src.tau, t0=src.t0, set_horizon=src.set_horizon,
                       scale=src.scale)
-    wc = worst_case(loop, joint, src.objective, output=src.outputs, horizon=horizon)
+    wc = worst_case(loop, joint, src.objective, output=src.outputs, horizon=horizon,
+                    lp_budget=src.lp_budget or None)
     value_col, bound_col = columns
     row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
            "output": str(wc.output), "method": str(wc.method), "status": str(wc.status),

@@ -49,11 +49,11 @@ import re
 from dataclasses import dataclass, replace
 from typing import ClassVar
 
-from ._values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, label,
-                      nonnegative, number, on_dt_grid, optional, string, table_of)
+from ._values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, integer,
+                      label, nonnegative, number, on_dt_grid, optional, string, table_of)
 from .user_models import UNIT_NOT_GIVEN, import_function, load_plant_model
 
-__all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
+__all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "DEFAULT_LP_BUDGET", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
            "check_channel_source", "parse_channel_source"]
 
 CHANNEL_SETS = ("box", "budget", "ramp", "tv")
@@ -61,6 +61,10 @@ CHANNEL_SETS = ("box", "budget", "ramp", "tv")
 
 COUPLING_TYPES = ("sum", "together")
 """Couplings across channels: summed deviation within limits; deviations within a spread of each other."""
+
+DEFAULT_LP_BUDGET = 80
+"""Default LP cap of one output's search: :data:`worstcase.LP_BUDGET` (not imported: validating a spec
+should not import the solver stack; a test keeps them equal)."""
 
 _REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
@@ -295,6 +299,10 @@ class ChannelWorstCase:
         Deviation scale k [-] of every set and coupling (1 = as given).
     replay : str or None
         ``"module:function"`` replaying the worst disturbance in the model's source simulator.
+    lp_budget : int
+        Most LPs one output's search may solve (then status ``gap_limited``, the gap in the
+        bound; default :data:`worstcase.LP_BUDGET`); 0: no cap, the search runs until every
+        bound is within the gap tolerance of the value.
     """
 
     name: str = "channels"
@@ -307,10 +315,11 @@ class ChannelWorstCase:
     set_horizon: float = 20.0
     scale: float = 1.0
     replay: str | None = None
+    lp_budget: int = DEFAULT_LP_BUDGET
 
     type: ClassVar[str] = "channels"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "channels", "couplings", "outputs", "objective", "tau", "t0",
-                                       "set_horizon", "scale", "replay")
+                                       "set_horizon", "scale", "replay", "lp_budget")
 
     def __post_init__(self) -> None:
         from .sources import check_periods, worst_objective
@@ -336,6 +345,7 @@ class ChannelWorstCase:
                     raise SpecError(f"is not a channel of this source; {hint(c, names)}",
                                     key=f"couplings[{i}].channels", value=c)
         check_periods(self)
+        integer("lp_budget", self.lp_budget, 0)
         if self.replay is not None and not _REFERENCE.match(string("replay", self.replay)):
             raise SpecError("must be 'package.module:function'", key="replay", value=self.replay)
 
@@ -357,7 +367,8 @@ class ChannelWorstCase:
     def to_dict(self) -> dict:
         """The source's spec table (``wc-campaign show``)."""
         out = {"name": self.name, "type": self.type, "outputs": list(self.outputs), "objective": self.objective,
-               "tau": self.tau, "t0": self.t0, "set_horizon": self.set_horizon, "scale": self.scale}
+               "tau": self.tau, "t0": self.t0, "set_horizon": self.set_horizon, "scale": self.scale,
+               "lp_budget": self.lp_budget}
         if self.replay is not None:
             out["replay"] = self.replay
         out["channels"] = {c.name: c.to_dict() for c in self.channels}

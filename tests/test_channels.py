@@ -292,3 +292,10 @@ def test_a_grid_varies_the_scale_of_every_channel_and_coupling(tmp_path):
     values = pd.read_csv(out / "worst_outputs.csv").value.to_numpy()
     # Every limit × k scales the set to k·S: the worst peak of a linear loop scales by k (1e-6: LP tolerance).
     assert values[0] == pytest.approx(0.5 * values[1], rel=1e-6)
+
+
+def test_the_default_lp_budget_is_the_engines():
+    from campaigns.channels import DEFAULT_LP_BUDGET
+    from worstcase import LP_BUDGET
+
+    assert DEFAULT_LP_BUDGET == LP_BUDGET
