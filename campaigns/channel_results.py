@@ -20,6 +20,9 @@ them; :func:`channel_tables` merges them when the run finishes.
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import pandas as pd
 
 from controllers import simulate
@@ -28,7 +31,7 @@ from .channels import ChannelWorstCase, joint_set
 from .replay import replay_frame, run_replay
 from .user_models import HARNESS_UNITS, UNIT_NOT_GIVEN, load_plant_model
 
-__all__ = ["CHANNEL_TABLES", "channel_tables", "worst_over_channels"]
+__all__ = ["CHANNEL_TABLES", "channel_documents", "channel_tables", "worst_over_channels"]
 
 CHANNEL_TABLES = {"outputs": "worst_outputs.csv", "channels": "worst_channels.csv", "replay": "replay.csv"}
 """Per-item frame suffix → the long table it is merged into."""
@@ -89,3 +92,52 @@ def channel_tables(p, store) -> dict[str, pd.DataFrame]:
                 frame.insert(0, k, v)
             parts.setdefault(name, []).append(frame)
     return {name: pd.concat(frames, ignore_index=True) for name, frames in parts.items()}
+
+
+def _json(v):
+    v = v.item() if hasattr(v, "item") else v
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _read(folder: Path, name: str) -> pd.DataFrame | None:
+    path = folder / name
+    return pd.read_csv(path, dtype={c: str for c in ("scenario", "controller", "item", "case")}) if path.is_file() \
+        else None
+
+
+def channel_documents(folder: Path, results: pd.DataFrame) -> list[dict]:
+    """The channels sources' worst cases of a finished folder as JSON items (``show-results --format json``).
+
+    One item per ``source == "channels"`` row of ``results``: its columns, ``outputs`` (each
+    analysed output's ``value``, ``bound`` and ``unit``), ``disturbance`` (``period_start_s``
+    and each channel's worst deviation per period, with ``units``) and ``replay`` (output →
+    ``t`` [s], ``linear``, ``replay``; null without one). Read from the tables of
+    :data:`CHANNEL_TABLES`, which the caller has verified.
+    """
+    if "source" not in results.columns:
+        return []
+    rows = results[results["source"].astype(str) == "channels"]
+    tables = {suffix: _read(folder, name) for suffix, name in CHANNEL_TABLES.items()}
+    items = []
+    for rec in rows.to_dict("records"):
+        item_id = str(rec["item"])
+        doc = {str(k): _json(v) for k, v in rec.items()}
+        mine = {k: (None if f is None else f[f["item"] == item_id]) for k, f in tables.items()}
+        out = mine["outputs"]
+        doc["outputs"] = [] if out is None else [
+            {"output": r.output, "unit": r.unit, "value": _json(r.value), "bound": _json(r.bound)}
+            for r in out.itertuples()]
+        ch = mine["channels"]
+        if ch is None or ch.empty:
+            doc["disturbance"] = None
+        else:
+            first = ch[ch["channel"] == ch["channel"].iloc[0]]
+            doc["disturbance"] = {"period_start_s": first["t_start_s"].tolist(),
+                                  "units": dict(zip(ch["channel"], ch["unit"])),
+                                  **{c: g["deviation"].tolist() for c, g in ch.groupby("channel", sort=False)}}
+        rp = mine["replay"]
+        doc["replay"] = None if rp is None or rp.empty else {
+            o: {"t": g["t"].tolist(), "linear": g["linear"].tolist(), "replay": g["replay"].tolist()}
+            for o, g in rp.groupby("output", sort=False)}
+        items.append(doc)
+    return items

@@ -6,11 +6,18 @@ discrete (its dt must equal ``loop.dt``). ``[plant.signals]`` maps the harness's
 of the function (and of ``nominal``), gridable as ``plant.parameters.NAME``.
 
 * A model **without** a control input ``u`` is the whole closed loop, analysed as it is
-  (no ``[[controllers]]``). Its inputs are the disturbances, ``df`` its analysed output.
+  (no ``[[controllers]]``). Its inputs are the disturbances, ``df`` the output its steps,
+  noise and paper worst cases analyse; a ``type = "channels"`` source
+  (:mod:`campaigns.channels`) names any of its inputs and outputs instead, and such a model
+  needs no ``df``.
 * A model **with** ``u`` is an open plant: the spec's ``[[controllers]]`` close it on the
   (delayed) ``df`` (:func:`controllers.plant_loop`). DOBC takes its nominal model u → df from
   ``nominal = "module:function"``, else from the model function's ``nominal`` attribute,
   else from the plant itself.
+
+Units: the model function's ``units`` attribute, a mapping or a function of the signal name
+(``examples.andes_grid.linearised.units``), gives each input's and output's unit; the
+harness's signals have theirs (:data:`HARNESS_UNITS`); any other is :data:`UNIT_NOT_GIVEN`.
 
 References: ``"package.module:function"`` is imported with the spec's folder on the import
 path (for a spec inside a package folder, e.g. ``examples/x.toml`` naming

@@ -15,9 +15,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from .channel_results import channel_documents
 from .store import TEXT_COLUMNS, Store, StoreError
 
-__all__ = ["stored_worst_cases", "worst_cases_document"]
+__all__ = ["WORST_SOURCES", "stored_worst_cases", "worst_cases_document"]
+
+WORST_SOURCES = ("worstcase", "channels")
+"""``source`` values of the sweep and stress rows that are worst cases: the paper's sets and channels sources."""
 
 
 def stored_worst_cases(folder: Path) -> pd.DataFrame:
@@ -39,7 +43,7 @@ def stored_worst_cases(folder: Path) -> pd.DataFrame:
         rows = rows[rows["set"] != "step"].reset_index(drop=True)
     else:
         rows = pd.read_csv(folder / "results.csv", dtype={c: str for c in TEXT_COLUMNS})
-        rows = rows[rows.get("source", pd.Series(dtype=str)) == "worstcase"].reset_index(drop=True)
+        rows = rows[rows.get("source", pd.Series(dtype=str)).isin(WORST_SOURCES)].reset_index(drop=True)
     if rows.empty:
         raise StoreError(f"{folder}: worst_cases=0: the folder holds no worst-case rows")
     return rows
@@ -59,7 +63,10 @@ def worst_cases_document(folder: Path) -> dict:
     """:func:`reports.worstcase_document` of a verified folder (``show-results --format json``).
 
     A sweep or stress worst-case row whose run wrote traces gets them as its ``response``
-    (``t`` [s], ``dP_pv``, ``dP_L`` [p.u.], ``df`` [Hz] as arrays).
+    (``t`` [s], ``dP_pv``, ``dP_L`` [p.u.], ``df`` [Hz] as arrays). A channels source's row
+    (:func:`campaigns.channel_results.channel_documents`) carries every output's worst value,
+    each channel's worst disturbance per period and, when replayed, the replay beside the
+    linear prediction, all by name.
 
     Raises
     ------
@@ -69,7 +76,9 @@ def worst_cases_document(folder: Path) -> dict:
     from reports import load_campaign, worstcase_document
 
     stored_worst_cases(folder)  # checksums, and at least one worst case
-    doc = worstcase_document(load_campaign(folder))
+    data = load_campaign(folder)
+    doc = worstcase_document(data)
+    doc["worst_cases"] += channel_documents(Path(folder), data.results)
     for case in doc["worst_cases"]:
         if case.get("response") is None and case.get("scenario") is not None:
             trace = _trace_arrays(Path(folder), str(case["scenario"]), str(case["controller"]))

@@ -5,9 +5,11 @@ from __future__ import annotations
 import importlib.util
 import tomllib
 
+import pytest
+
 from campaigns.spec_files import shipped_specs
 
-__all__ = ["ANDES_EXAMPLES", "ANDES_MISSING", "ANDES_SKIP_REASON"]
+__all__ = ["ANDES_EXAMPLES", "ANDES_MARKS", "ANDES_MISSING", "ANDES_SKIP_REASON", "shipped_params"]
 
 ANDES_EXAMPLES = tuple(sorted(
     name for name, path in shipped_specs().items()
@@ -19,3 +21,12 @@ ANDES_MISSING = importlib.util.find_spec("andes") is None
 """True when ANDES is not importable here (CI without the andes extra)."""
 
 ANDES_SKIP_REASON = "ANDES is not installed (pip install 'wc-dobc[andes]'); its examples exit 2 with that hint"
+
+ANDES_MARKS = (pytest.mark.skipif(ANDES_MISSING, reason=ANDES_SKIP_REASON),
+               pytest.mark.filterwarnings("ignore:::andes"))
+"""Marks of a test that runs ANDES: skipped without it; ANDES's own deprecation warnings are not this project's."""
+
+
+def shipped_params(names) -> list:
+    """``names`` as pytest parameters, the ANDES examples among them with :data:`ANDES_MARKS`."""
+    return [pytest.param(n, marks=ANDES_MARKS) if n in ANDES_EXAMPLES else n for n in names]

@@ -8,6 +8,7 @@ python-control's own ``forced_response`` (a second simulator).
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -299,3 +300,17 @@ def test_the_default_lp_budget_is_the_engines():
     from worstcase import LP_BUDGET
 
     assert DEFAULT_LP_BUDGET == LP_BUDGET
+
+
+def test_show_results_carries_channel_and_output_names(tmp_path, capsys):
+    out = _run(tmp_path, replay='replay = "grid3:replay"')
+    capsys.readouterr()
+    assert cli.main(["show-results", str(out), "--format", "json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (case,) = [c for c in doc["worst_cases"] if c["source"] == "channels"]
+    outputs = pd.read_csv(out / "worst_outputs.csv")
+    assert case["outputs"] == [{"output": "df_1", "unit": "Hz", "value": outputs.value[0], "bound": outputs.bound[0]}]
+    channels = pd.read_csv(out / "worst_channels.csv")
+    assert case["disturbance"]["dP_b"] == channels[channels.channel == "dP_b"].deviation.tolist()
+    assert case["disturbance"]["period_start_s"] == [1.0 + 0.5 * p for p in range(8)]
+    assert set(case["replay"]) == {"df_1"} and len(case["replay"]["df_1"]["t"]) == 601

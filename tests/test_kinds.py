@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from andes_examples import shipped_params
 from campaigns.kinds import CAMPAIGN_KINDS, CampaignKind, kind_handler, register_kind
 from campaigns.spec import SpecError, resolve_spec, shipped_specs
 
@@ -29,9 +30,9 @@ def test_every_kind_plans_a_shipped_spec(kind):
     assert handler.summary(spec, plan).startswith(f"kind={kind}")
 
 
-def test_every_shipped_spec_names_a_registered_kind():
-    for name in shipped_specs():
-        assert resolve_spec(name).kind in CAMPAIGN_KINDS
+@pytest.mark.parametrize("name", shipped_params(sorted(shipped_specs())))
+def test_every_shipped_spec_names_a_registered_kind(name):
+    assert resolve_spec(name).kind in CAMPAIGN_KINDS
 
 
 @pytest.mark.parametrize("module", ["campaigns/runner.py", "campaigns/cli.py", "campaigns/sizing.py"])

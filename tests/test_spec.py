@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from andes_examples import ANDES_EXAMPLES
+from andes_examples import ANDES_EXAMPLES, shipped_params
 from campaigns import cli
 from campaigns.scenarios import plan
 from campaigns.spec import (
@@ -164,7 +164,7 @@ def test_installed_command_prints_no_traceback(tmp_path):
                         "did you mean 'q_lambda'?\n")
 
 
-@pytest.mark.parametrize("name", sorted(shipped_specs()))
+@pytest.mark.parametrize("name", shipped_params(sorted(shipped_specs())))
 def test_shipped_spec_round_trips_through_toml(name):
     spec = resolve_spec(name)
     text = to_toml(spec_to_dict(spec))
