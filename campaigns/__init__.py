@@ -10,6 +10,10 @@ run), :mod:`~campaigns.store` (chunk files, manifest, resume), :mod:`~campaigns.
 
 from importlib import import_module
 
+from .old_paths import install
+
+install()
+
 _EXPORTS = {
     "DaskExecutor": "executors",
     "Executor": "executors",
@@ -21,13 +25,13 @@ _EXPORTS = {
     "CampaignKind": "kinds",
     "kind_handler": "kinds",
     "register_kind": "kinds",
-    "PAPER_SETTINGS": "settings",
-    "PaperSettings": "settings",
-    "TableOutput": "paper",
-    "Tolerance": "reference",
-    "compare": "reference",
-    "paper_tables": "reference",
-    "paper_value": "reference",
+    "PAPER_SETTINGS": "spec.settings",
+    "PaperSettings": "spec.settings",
+    "TableOutput": "kinds.paper",
+    "Tolerance": "kinds.reference",
+    "compare": "kinds.reference",
+    "paper_tables": "kinds.reference",
+    "paper_value": "kinds.reference",
     "CampaignError": "registry",
     "PAPER_TABLES": "registry",
     "paper_table": "registry",
@@ -37,13 +41,13 @@ _EXPORTS = {
     "RunProgress": "progress",
     "RunSummary": "runner",
     "run_campaign": "runner",
-    "Chunk": "scenarios",
-    "Item": "scenarios",
-    "Plan": "scenarios",
-    "Scenario": "scenarios",
-    "plan": "scenarios",
-    "run_chunk": "scenarios",
-    "InputWorstCase": "sources",
+    "Chunk": "kinds.scenarios",
+    "Item": "kinds.scenarios",
+    "Plan": "kinds.scenarios",
+    "Scenario": "kinds.scenarios",
+    "plan": "kinds.scenarios",
+    "run_chunk": "kinds.scenarios",
+    "InputWorstCase": "spec.sources",
     "CampaignSpec": "spec",
     "ControllerSpec": "spec",
     "GridSpec": "spec",
@@ -62,9 +66,9 @@ _EXPORTS = {
     "to_toml": "spec",
     "Store": "store",
     "StoreError": "store",
-    "margin": "stress",
-    "margins_table": "stress",
-    "TuneKind": "tune",
+    "margin": "kinds.stress",
+    "margins_table": "kinds.stress",
+    "TuneKind": "kinds.tune",
 }
 """Exported name → submodule (spec names through :mod:`~campaigns.spec`, which registers the
 kinds). Imported on first use (PEP 562): ``wc-campaign`` starts in milliseconds, so a Ctrl-C

@@ -210,7 +210,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _show_results(args: argparse.Namespace) -> int:
-    from .worst_results import stored_worst_cases, worst_cases_document
+    from .kinds.worst_results import stored_worst_cases, worst_cases_document
 
     if args.format == "json":
         print(json.dumps(worst_cases_document(args.folder), indent=2, allow_nan=False))

@@ -6,10 +6,10 @@ import tomllib
 from collections.abc import Callable
 
 from .kinds import PaperKind, kind_handler
-from .paper import TableOutput
-from .paper_tables import PAPER_TABLES, CampaignError, PaperTask, paper_table, run_paper_table
-from .settings import PaperSettings
-from .spec_files import resolve_spec, shipped_specs
+from .kinds.paper import TableOutput
+from .kinds.paper_tables import PAPER_TABLES, CampaignError, PaperTask, paper_table, run_paper_table
+from .spec.settings import PaperSettings
+from .spec.spec_files import resolve_spec, shipped_specs
 
 __all__ = [
     "PAPER_TABLES",

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .executors import Executor, make_executor
 from .kinds import kind_handler
-from .outputs import now_iso, package_versions, spec_hash
+from .store.outputs import now_iso, package_versions, spec_hash
 from .progress import RunProgress
 from .spec import CampaignSpec, SpecError, spec_to_dict
 from .store import Store, StoreError

@@ -18,10 +18,10 @@ import os
 import re
 from dataclasses import dataclass
 
-from ._kind_registry import kind_handler
-from ._values import SpecError
-from .campaign_spec import CampaignSpec
-from .sources import InputWorstCase, NoiseSource, WorstCaseSource
+from .spec.kind_table import kind_handler
+from .spec._values import SpecError
+from .spec.campaign_spec import CampaignSpec
+from .spec.sources import InputWorstCase, NoiseSource, WorstCaseSource
 
 __all__ = [
     "BASE_BYTES",

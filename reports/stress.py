@@ -229,7 +229,7 @@ def worst_source(parameters: Mapping[str, Any]) -> dict[str, Any] | None:
 def source_set_sentence(source: Mapping[str, Any]) -> str:
     """What a stress campaign's worst-case source allows, with its numbers.
 
-    The sets are those of ``campaigns.scenarios.worst_case_set``: ``box`` bounds
+    The sets are those of ``campaigns.kinds.scenarios.worst_case_set``: ``box`` bounds
     each period only; ``budget`` adds the paper's budget on the sums
     (Eqs. 17–18); ``ramp`` and ``tv`` add ramp or total-variation limits to
     the budget set.  Deviations scale by ``scale`` about the forecast.

@@ -80,7 +80,7 @@ def test_scaling_rows_have_a_fitted_exponent(rows):
 
 
 def test_scipy_fallback_is_labelled(bench, tiny):
-    from campaigns.table3 import TABLE3_TESTS, table3_sets
+    from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
     from controllers import lfc_dobc, lfc_loop
 
     joint = table3_sets(TABLE3_TESTS[-1])["box"]

@@ -18,7 +18,7 @@ from campaigns.executors import (
     make_executor,
 )
 from campaigns.runner import run_campaign
-from campaigns.scenarios import plan
+from campaigns.kinds.scenarios import plan
 from campaigns.spec import parse_spec
 
 # 24 loops (12 inertias x 2 controllers), a step and a noisy load each: 24 chunks of 2 rows.

@@ -51,7 +51,7 @@ def test_unknown_kind_and_double_registration_are_refused():
 
 
 def test_table3_is_planned_as_one_task_per_test():
-    from campaigns.table3 import TABLE3_TESTS
+    from campaigns.kinds.table3 import TABLE3_TESTS
 
     plan = kind_handler("paper").plan(resolve_spec("table3"))
     assert [t.id for t in plan.tasks] == [f"table3-{t.test}" for t in TABLE3_TESTS]

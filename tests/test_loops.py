@@ -113,8 +113,8 @@ def test_fractional_delay_lies_between_its_neighbours():
 # --------------------------------------------------------------------------- ClosedLoop.from_system
 
 def _worst(loop):
-    from campaigns.scenarios import worst_case_set
-    from campaigns.sources import WorstCaseSource
+    from campaigns.kinds.scenarios import worst_case_set
+    from campaigns.spec.sources import WorstCaseSource
     from worstcase import worst_peak
 
     return worst_peak(loop, worst_case_set(WorstCaseSource(budget="test1")), output="df", horizon=30.0).value

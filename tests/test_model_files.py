@@ -1,4 +1,4 @@
-"""Which files a user model loads, and their fingerprints: the rule of campaigns.model_files."""
+"""Which files a user model loads, and their fingerprints: the rule of campaigns.spec.model_files."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from campaigns.model_files import file_sha256, import_root, model_file_hashes, module_sources
+from campaigns.spec.model_files import file_sha256, import_root, model_file_hashes, module_sources
 
 
 def test_sha256_of_the_fips_example():

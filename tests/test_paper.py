@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from campaigns.paper import TABLE1_LAMBDAS, lab, table1, table2, table4
-from campaigns.reference import paper_value
+from campaigns.kinds.paper import TABLE1_LAMBDAS, lab, table1, table2, table4
+from campaigns.kinds.reference import paper_value
 from controllers import QFilter
 
 TARGETS = pd.read_csv(Path(__file__).parent / "data" / "paper_targets.csv", dtype=str)
@@ -93,7 +93,7 @@ def test_lab_integral_peak_is_calibrated_not_a_match(comparison):
 
 def test_lab_ratio_text_takes_the_paper_values_from_the_data(monkeypatch):
     """The DOBC/Integral ratio printed in the reason is computed from the paper's table data."""
-    import campaigns.paper as paper_module
+    import campaigns.kinds.paper as paper_module
 
     def doubled_dobc(table, case, row, metric):
         value, unit = paper_value(table, case, row, metric)

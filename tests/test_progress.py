@@ -8,7 +8,7 @@ from test_store_cli import TINY_PAPER, WORST
 from campaigns.progress import EtaSmoother, RunProgress
 from campaigns.runner import run_campaign
 from campaigns.spec import resolve_spec
-from campaigns.table3 import TABLE3_TESTS
+from campaigns.kinds.table3 import TABLE3_TESTS
 
 
 def test_constant_rate_gives_the_exact_eta_whatever_the_tick_spacing():

@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 
 from campaigns import cli
-from campaigns.paper import table4
+from campaigns.kinds.paper import table4
 from campaigns.runner import run_campaign
-from campaigns.scenarios import noise_rng, plan, run_chunk
+from campaigns.kinds.scenarios import noise_rng, plan, run_chunk
 from campaigns.spec import load_spec, parse_spec
 from campaigns.store import Store
 
@@ -118,7 +118,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
 
 
 def test_table4_cases_through_a_toml_sweep():
-    """Cases B, C, D of Table 4 as a user campaign: the same numbers as campaigns.paper.table4."""
+    """Cases B, C, D of Table 4 as a user campaign: the same numbers as campaigns.kinds.paper.table4."""
     text = """
 [campaign]
 name = "t4"
@@ -206,7 +206,7 @@ def test_noise_is_common_to_controllers_and_independent_of_order():
 
 def test_avr_sweep_reproduces_table2_rows():
     """An AVR campaign (PID + feed-forward DOBC, V_ref step at t = 0) gives Table 2's numbers."""
-    from campaigns.paper import table2
+    from campaigns.kinds.paper import table2
 
     text = """
 [campaign]

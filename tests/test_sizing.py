@@ -8,7 +8,7 @@ import tracemalloc
 import pytest
 
 from campaigns import cli
-from campaigns.scenarios import plan
+from campaigns.kinds.scenarios import plan
 from campaigns.sizing import (
     BASE_BYTES,
     BYTES_PER_ROW,
@@ -147,9 +147,9 @@ def test_many_periods_fit_now_that_the_engine_keeps_no_pulse_matrix(tmp_path, ca
 def test_worst_case_bytes_bounds_the_measured_peak(method):
     # Independent value: tracemalloc's peak of one cold search (Python and numpy allocations,
     # cvxpy's problem data; the solver's native workspace for a 2 x 190-variable LP is small).
-    from campaigns.paper import lfc_controllers
-    from campaigns.settings import PAPER_SETTINGS
-    from campaigns.table3 import TABLE3_TESTS, table3_sets
+    from campaigns.kinds.paper import lfc_controllers
+    from campaigns.spec.settings import PAPER_SETTINGS
+    from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
     from worstcase import worst_peak
 
     loop = lfc_controllers(PAPER_SETTINGS)["DOBC"]

@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 from campaigns import cli
-from campaigns.scenarios import worst_case_set
-from campaigns.sources import InputWorstCase, WorstCaseSource
-from campaigns._values import SpecError
+from campaigns.kinds.scenarios import worst_case_set
+from campaigns.spec.sources import InputWorstCase, WorstCaseSource
+from campaigns.spec._values import SpecError
 from controllers import lfc_dobc, lfc_loop
 from plants import APPENDIX_A_LFC
 from reports.units import metric_unit

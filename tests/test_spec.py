@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from campaigns import cli
-from campaigns.scenarios import plan
+from campaigns.kinds.scenarios import plan
 from campaigns.spec import (
     PAPER_TABLE_NAMES,
     CampaignSpec,
@@ -225,7 +225,7 @@ def test_scenario_ids_hash_resolved_values():
 
 
 def test_table3_budgets_match_table3_module():
-    from campaigns.table3 import TABLE3_TESTS
+    from campaigns.kinds.table3 import TABLE3_TESTS
 
     budgets = table3_budgets()
     assert list(budgets) == [t.test for t in TABLE3_TESTS] == [f"test{i}" for i in range(1, 17)]
@@ -257,9 +257,9 @@ def test_specs_are_frozen():
     assert not hasattr(spec, "__dict__")  # slotted
 
 
-@pytest.mark.parametrize("module", ["campaigns", "campaigns.spec", "campaigns.scenarios", "campaigns.runner",
-                                    "campaigns.store", "campaigns.executors", "campaigns.stress",
-                                    "campaigns.registry", "campaigns.cli", "campaigns.outputs"])
+@pytest.mark.parametrize("module", ["campaigns", "campaigns.spec", "campaigns.kinds.scenarios", "campaigns.runner",
+                                    "campaigns.store", "campaigns.executors", "campaigns.kinds.stress",
+                                    "campaigns.registry", "campaigns.cli", "campaigns.store.outputs"])
 def test_public_names_exist(module):
     import importlib
 

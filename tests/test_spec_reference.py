@@ -3,15 +3,15 @@
 import dataclasses
 from pathlib import Path
 
-from campaigns.spec_reference import attribute_docs, spec_reference
-from campaigns.loop_spec import LoopSpec
+from campaigns.spec.spec_reference import attribute_docs, spec_reference
+from campaigns.spec.loop_spec import LoopSpec
 from controllers import CONTROLLER_TYPES, PLANT_TYPES
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "spec-reference.md"
 
 
 def test_checked_in_reference_equals_the_generated_text():
-    # Regenerate with: python -c "from campaigns.spec_reference import spec_reference; print(spec_reference(), end='')"
+    # Regenerate with: python -c "from campaigns.spec.spec_reference import spec_reference; print(spec_reference(), end='')"
     #   > docs/spec-reference.md
     assert DOC.read_text(encoding="utf-8") == spec_reference()
 

@@ -10,10 +10,10 @@ import sys
 import pandas as pd
 import pytest
 
-from campaigns import _fs
-from campaigns._lock import FolderLock, LockError
-from campaigns.outputs import sha256_bytes
-from campaigns.store import Store, StoreError, _is_owned, chunk_tag
+from campaigns.store import _fs
+from campaigns.store._lock import FolderLock, LockError
+from campaigns.store.outputs import sha256_bytes
+from campaigns.store.folder import Store, StoreError, _is_owned, chunk_tag
 
 
 def _open(tmp_path, **kw) -> Store:
@@ -43,7 +43,7 @@ def test_lock_is_exclusive_names_its_holder_and_is_removed_on_release(tmp_path):
 
 
 def test_a_lock_left_by_a_killed_process_is_stale(tmp_path):
-    code = ("import sys, os; from campaigns._lock import FolderLock; from pathlib import Path; "
+    code = ("import sys, os; from campaigns.store._lock import FolderLock; from pathlib import Path; "
             "FolderLock(Path(sys.argv[1]), Path('x')).acquire(); os._exit(0)")  # exits without release
     subprocess.run([sys.executable, "-c", code, str(tmp_path / ".lock")], check=True)
     lock = FolderLock(tmp_path / ".lock", tmp_path / "out").acquire()

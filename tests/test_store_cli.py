@@ -25,7 +25,7 @@ import pandas as pd
 import pytest
 
 from campaigns import cli
-from campaigns.outputs import file_mode
+from campaigns.store.outputs import file_mode
 from campaigns.store import Store
 
 SMALL = """\

@@ -3,9 +3,9 @@
 import pandas as pd
 import pytest
 
-from campaigns.paper import PAPER_SETTINGS
-from campaigns.reference import paper_value
-from campaigns.table3 import TABLE3_TESTS, table3
+from campaigns.kinds.paper import PAPER_SETTINGS
+from campaigns.kinds.reference import paper_value
+from campaigns.kinds.table3 import TABLE3_TESTS, table3
 
 SUBSET = (TABLE3_TESTS[0], TABLE3_TESTS[15])
 

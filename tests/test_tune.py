@@ -17,8 +17,8 @@ from campaigns.executors import InProcessExecutor, ProcessExecutor
 from campaigns.kinds import kind_handler
 from campaigns.runner import run_campaign
 from campaigns.spec import SpecError, parse_spec, shipped_spec_path, spec_to_dict
-from campaigns.sources import table3_budgets
-from campaigns.tune import TuneTask, evaluate_point, point_id
+from campaigns.spec.sources import table3_budgets
+from campaigns.kinds.tune import TuneTask, evaluate_point, point_id
 from controllers import Integral, lfc_dobc, lfc_loop
 from worstcase import worst_peak
 
@@ -88,7 +88,7 @@ def test_worst_over_a_delay_grid_is_the_worst_loop():
     raw["grid"] = {"loop": {"delay": [0.0, 0.02]}}
     rec = _evaluate(_spec(raw), (0.2, 0.01))
     spec = _spec(_raw())
-    from campaigns.scenarios import worst_case_set
+    from campaigns.kinds.scenarios import worst_case_set
 
     joint = worst_case_set(next(s for s in spec.sources if s.type == "worstcase"))
     direct = [worst_peak(lfc_loop(base=Integral(0.2), dobc=lfc_dobc(lam=0.01), delay=d, dt=1e-3), joint,

@@ -10,9 +10,9 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from campaigns import cli
-from campaigns.scenarios import plan, run_chunk
+from campaigns.kinds.scenarios import plan, run_chunk
 from campaigns.spec import SpecError, load_spec, parse_spec, spec_to_dict
-from campaigns.user_models import load_plant_model
+from campaigns.spec.user_models import load_plant_model
 from controllers import lfc_dobc, lfc_loop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -356,7 +356,7 @@ def test_a_worker_refuses_a_model_file_changed_since_the_spec_was_read(tmp_path)
     spec = load_spec(tmp_path / "spec.toml")
     change()
     # What a worker process does with the pickled spec: import the model anew and compare its files.
-    worker = "import pickle, sys\nfrom campaigns.user_models import load_plant_model\n" \
+    worker = "import pickle, sys\nfrom campaigns.spec.user_models import load_plant_model\n" \
              "load_plant_model(pickle.loads(sys.stdin.buffer.read()))\n"
     done = subprocess.run([sys.executable, "-c", worker], input=pickle.dumps(spec.plant), capture_output=True,
                           timeout=120)

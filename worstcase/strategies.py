@@ -20,7 +20,7 @@ strategy                       draws
 :func:`load_profile`           loads this project's hypothesis profile ``dev`` or ``ci`` (not a strategy)
 =============================  ======================================================================
 
-Campaign-spec strategies live beside the spec code, in :mod:`campaigns.spec_strategies`.
+Campaign-spec strategies live beside the spec code, in :mod:`campaigns.spec.spec_strategies`.
 
 Everything is drawn on coarse, fast grids by default (loop ``dt = 0.01`` s, periods of
 0.1 … 0.5 s over at most 5 s) so that a property runs in milliseconds per example.

@@ -71,8 +71,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from campaigns.paper import PAPER_SETTINGS
-from campaigns.table3 import TABLE3_TESTS, Table3Test, table3_sets
+from campaigns.kinds.paper import PAPER_SETTINGS
+from campaigns.kinds.table3 import TABLE3_TESTS, Table3Test, table3_sets
 from controllers import (
     ClosedLoop,
     PiecewiseConstant,

@@ -6,7 +6,7 @@ Run from the repository root::
 
 One evaluation = one parameter vector (K_i, λ) of the shipped ``tune`` spec: the LFC DOBC loop
 assembled, the certified worst peak |Δf| over the Table 3 test-16 box set, and the nominal
-step's metrics (:func:`campaigns.tune.evaluate_point`). ``ours`` evaluates N Latin-hypercube
+step's metrics (:func:`campaigns.kinds.tune.evaluate_point`). ``ours`` evaluates N Latin-hypercube
 points through the campaign's :class:`~campaigns.executors.ProcessExecutor` (pool start
 included); ``baseline`` evaluates the first ``--baseline`` of them one after the other in this
 process and scales to N. Both give bit-identical records for the points they share (checked).
@@ -66,7 +66,7 @@ def _points(spec, n: int, seed: int) -> list[tuple[float, ...]]:
 def evaluations(n: int, workers: int, baseline: int, seed: int = 2023) -> dict:
     """Time ``n`` evaluations through worker processes and ``baseline`` of them in process."""
     from campaigns.executors import ProcessExecutor
-    from campaigns.tune import TuneTask, evaluate_point, point_id
+    from campaigns.kinds.tune import TuneTask, evaluate_point, point_id
 
     spec, problem = _problem()
     tasks = [TuneTask(point_id(v), v, problem) for v in _points(spec, n, seed)]
@@ -90,8 +90,8 @@ def evaluations(n: int, workers: int, baseline: int, seed: int = 2023) -> dict:
 
 def breakdown(repeats: int = 5) -> dict[str, float]:
     """Mean time [s] of the parts of one evaluation at the paper's tuning."""
-    from campaigns.scenarios import closed_loop, worst_case_set
-    from campaigns.tune import TuneTask, evaluate_point, point_id
+    from campaigns.kinds.scenarios import closed_loop, worst_case_set
+    from campaigns.kinds.tune import TuneTask, evaluate_point, point_id
     from worstcase import worst_peak
 
     spec, problem = _problem()

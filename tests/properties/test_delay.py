@@ -17,8 +17,8 @@ from __future__ import annotations
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from campaigns.paper import PAPER_SETTINGS, lfc_controllers
-from campaigns.table3 import TABLE3_TESTS, table3_sets
+from campaigns.kinds.paper import PAPER_SETTINGS, lfc_controllers
+from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
 from controllers import Integral, lfc_loop, peak_abs, simulate
 from plants import LFCParameters
 from worstcase import BudgetSet, JointSet, PeriodGrid, worst_peak

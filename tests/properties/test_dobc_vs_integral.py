@@ -2,7 +2,7 @@
 
 The paper's claim (Table 3) is that DOBC + integral LFC rejects the PV/load disturbances of
 its own budgets far better than the integral loop. Here the claim is checked against the
-*exact* worst case inside each Table 3 set (``campaigns.table3.table3_sets``: box, budget,
+*exact* worst case inside each Table 3 set (``campaigns.kinds.table3.table3_sets``: box, budget,
 ramp, total variation), with the comparison made certificate against attained value:
 ``worst(DOBC).bound <= worst(Integral).value``.
 
@@ -19,8 +19,8 @@ from functools import lru_cache
 from hypothesis import HealthCheck, Phase, assume, example, given, settings
 from hypothesis import strategies as st
 
-from campaigns.paper import PAPER_SETTINGS, lfc_controllers
-from campaigns.table3 import TABLE3_TESTS, table3_sets
+from campaigns.kinds.paper import PAPER_SETTINGS, lfc_controllers
+from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
 from controllers import Integral, lfc_dobc, lfc_loop
 from plants import APPENDIX_A_LFC
 from worstcase import worst_peak

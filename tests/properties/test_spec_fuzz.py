@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from campaigns import cli
 from campaigns.spec import parse_spec
-from campaigns.spec_strategies import broken_campaign_specs, campaign_specs, spec_toml
+from campaigns.spec.spec_strategies import broken_campaign_specs, campaign_specs, spec_toml
 
 SLOW = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 PREFIX = "wc-campaign: error: "

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import InvalidArgument
 
-from campaigns import spec_strategies
+from campaigns.spec import spec_strategies
 from campaigns.kinds import CAMPAIGN_KINDS
-from campaigns.spec_strategies import SPEC_DEFECTS, _typo, _valid_keys, broken_campaign_specs, campaign_specs, spec_toml
+from campaigns.spec.spec_strategies import SPEC_DEFECTS, _typo, _valid_keys, broken_campaign_specs, campaign_specs, spec_toml
 
 
 def test_exports_resolve():

@@ -29,7 +29,7 @@ from controllers import CONTROLLER_TYPES, PLANT_TYPES, plant_type
 from worstcase.strategies import LFC_RANGES, _check_choice, _fail  # the same argument errors as the loop strategies
 
 from .campaign_spec import OutputSpec, StressSpec
-from .kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .settings import PaperSettings
 from .sources import SOURCE_TYPES, WORSTCASE_SETS

@@ -45,15 +45,15 @@ import pandas as pd
 
 from controllers import PiecewiseConstant, simulate
 
-from ._kind_registry import register_kind
-from ._values import SpecError, choice, hint
-from .campaign_spec import CampaignSpec
-from .grid import GridSpec, check_grid_path
-from .kinds import _SWEEP_TABLES, KindPlan, SweepKind
+from ..spec.kind_table import register_kind
+from ..spec._values import SpecError, choice, hint
+from ..spec.campaign_spec import CampaignSpec
+from ..spec.grid import GridSpec, check_grid_path
+from .sweep import _SWEEP_TABLES, KindPlan, SweepKind
 from .scenarios import (CLOSED_LOOP_ROW, Chunk, ChunkContext, _describe, _trace, closed_loop, input_worst_case_set,
                         plan, run_chunk, stable_hash, worst_case_set)
-from .sources import InputWorstCase, StepSource, WorstCaseSource
-from .tune_spec import TuneSpec, parse_tune
+from ..spec.sources import InputWorstCase, StepSource, WorstCaseSource
+from ..spec.tune_spec import TuneSpec, parse_tune
 
 __all__ = ["POINT_PREFIX", "TuneKind", "TuneProblem", "TuneResult", "TuneState", "TuneTask", "evaluate_point",
            "point_id"]
@@ -544,7 +544,7 @@ def _table3_rows(loop, test: str) -> list[tuple[str, str, str, float]]:
     """The 16 Table 3 steps and the worst case in every Table 3 set of ``test`` (peak |Δf| [Hz])."""
     from worstcase import worst_peak
 
-    from .settings import PAPER_SETTINGS as s
+    from ..spec.settings import PAPER_SETTINGS as s
     from .table3 import TABLE3_TESTS, table3_sets
 
     h = s.wc_horizon
@@ -586,8 +586,8 @@ def _comparison(spec: CampaignSpec, state: TuneState, points: dict[str, str]) ->
 def _write_outputs(spec: CampaignSpec, state: TuneState, store) -> tuple[str, ...]:
     import json
 
-    from .outputs import write_json_atomic
-    from .store import order_columns
+    from ..store.outputs import write_json_atomic
+    from ..store.folder import order_columns
 
     best = _best(state)
     files = ["tune.csv"]

@@ -60,12 +60,12 @@ from controllers import (
     simulate,
 )
 
-from ._values import SpecError
-from .campaign_spec import CampaignSpec
-from .controller_spec import ControllerSpec
-from .loop_spec import LoopSpec
-from .plant_spec import PlantSpec
-from .sources import InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
+from ..spec._values import SpecError
+from ..spec.campaign_spec import CampaignSpec
+from ..spec.controller_spec import ControllerSpec
+from ..spec.loop_spec import LoopSpec
+from ..spec.plant_spec import PlantSpec
+from ..spec.sources import InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
 from .stress import margin
 
 __all__ = [

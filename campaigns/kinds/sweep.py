@@ -28,23 +28,23 @@ import pandas as pd
 
 from controllers import ControllerError, FilterOrderError
 
-from ._kind_registry import CAMPAIGN_KINDS, kind_handler, register_kind
-from ._values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
-from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
-from .controller_spec import parse_controller
-from .grid import check_grid_path, parse_grid
-from .loop_spec import parse_loop
-from .outputs import write_table_outputs
+from ..spec.kind_table import CAMPAIGN_KINDS, kind_handler, register_kind
+from ..spec._values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
+from ..spec.campaign_spec import CampaignSpec, OutputSpec, StressSpec
+from ..spec.controller_spec import parse_controller
+from ..spec.grid import check_grid_path, parse_grid
+from ..spec.loop_spec import parse_loop
+from ..store.outputs import write_table_outputs
 from .paper import SettingsError, TableOutput, check_loops
 from .paper_tables import PAPER_TABLE_NAMES, PaperTask, paper_table, run_paper_table, table_parts
-from .plant_spec import PLANT_PRESETS, PlantSpec, parse_plant
+from ..spec.plant_spec import PLANT_PRESETS, PlantSpec, parse_plant
 from .scenarios import CLOSED_LOOP_ROW, TIMING_COLUMNS, ChunkResult, Design, closed_loop, designs, plan, run_chunk
-from .settings import PaperSettings, parse_settings
-from .sizing import SECONDS_PER_ROW, SizeEstimate, item_seconds, paper_estimate, paper_table_seconds, sweep_estimate
-from .sources import ZETAS, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource, parse_source
-from .store import StoreError, order_columns
+from ..spec.settings import PaperSettings, parse_settings
+from ..sizing import SECONDS_PER_ROW, SizeEstimate, item_seconds, paper_estimate, paper_table_seconds, sweep_estimate
+from ..spec.sources import ZETAS, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource, parse_source
+from ..store.folder import StoreError, order_columns
 from .stress import margins_table
-from .user_models import load_plant_model
+from ..spec.user_models import load_plant_model
 
 __all__ = ["CAMPAIGN_KINDS", "PAPER_TABLE_NAMES", "CampaignKind", "KindPlan", "PaperKind", "StressKind", "SweepKind",
            "kind_handler", "register_kind"]
@@ -602,7 +602,3 @@ def _merge_traces(p, store) -> list[str]:
 register_kind(SweepKind())
 register_kind(StressKind())
 register_kind(PaperKind())
-
-# Kinds in their own modules register on import; importing them here, after every name they use
-# from this module exists, makes the kind table complete for anyone who reads it.
-from . import tune as _tune  # noqa: E402,F401

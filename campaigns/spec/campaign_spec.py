@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
-from ._kind_registry import CAMPAIGN_KINDS
+from .kind_table import CAMPAIGN_KINDS
 from ._values import boolean, choice, integer, label, positive, string
 from .controller_spec import ControllerSpec
 from .grid import GridSpec

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .reference import COMPARISON_COLUMNS
+from ..kinds.reference import COMPARISON_COLUMNS
 
 __all__ = [
     "RESULT_KEY_COLUMNS",

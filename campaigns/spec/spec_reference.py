@@ -19,7 +19,7 @@ import re
 from controllers import CONTROLLER_TYPES, PLANT_TYPES
 
 from .campaign_spec import OutputSpec, StressSpec
-from .kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .plant_spec import MODEL_KEYS, PlantSpec
 from .settings import PaperSettings

@@ -27,7 +27,7 @@ import math
 
 import pandas as pd
 
-from .campaign_spec import CampaignSpec
+from ..spec.campaign_spec import CampaignSpec
 
 __all__ = ["MARGIN_COLUMNS", "margin", "margins_table"]
 

@@ -8,7 +8,7 @@ import re
 from typing import Any
 
 from .campaign_spec import CampaignSpec
-from .kinds import kind_handler
+from ..kinds import kind_handler
 
 __all__ = ["spec_to_dict", "to_toml"]
 

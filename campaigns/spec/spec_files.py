@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ._values import SpecError, check_keys, hint, table_of
 from .campaign_spec import CampaignSpec
-from .kinds import CAMPAIGN_KINDS, kind_handler
+from ..kinds import CAMPAIGN_KINDS, kind_handler
 
 __all__ = ["load_spec", "parse_spec", "resolve_spec", "shipped_spec_path", "shipped_specs"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .store import TEXT_COLUMNS, Store, StoreError
+from ..store.folder import TEXT_COLUMNS, Store, StoreError
 
 __all__ = ["stored_worst_cases", "worst_cases_document"]
 

@@ -19,7 +19,7 @@ from controllers import (AVR_PID_SETS, AVR_PID_UNAVAILABLE, ClosedLoop, Integral
                          settling_time, simulate)
 from plants import LFCParameters
 
-from .settings import PAPER_SETTINGS, STEP_PERIOD, PaperSettings
+from ..spec.settings import PAPER_SETTINGS, STEP_PERIOD, PaperSettings
 from .reference import Tolerance, calibrated, compare, compare_at_most, paper_value, printed_resolution, unavailable
 
 __all__ = ["PaperSettings", "PAPER_SETTINGS", "SettingsError", "TableOutput", "table1", "table2", "table4", "lab",

@@ -79,7 +79,7 @@ from ._values import SpecError
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
 from .controller_spec import ControllerSpec
 from .grid import GridSpec
-from .kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .plant_spec import PLANT_PRESETS, PlantSpec
 from .sources import (P_F_LOAD, P_F_PV, WORSTCASE_SETS, NoiseSource, Source, StepSource, WorstCaseSource,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from importlib import import_module
 
 from .paper import TableOutput
-from .settings import PaperSettings
+from ..spec.settings import PaperSettings
 
 __all__ = ["PAPER_TABLES", "PAPER_TABLE_NAMES", "PAPER_TABLE_PARTS", "CampaignError", "PaperTask", "TableParts",
            "paper_table", "run_paper_table", "table_parts"]
@@ -18,18 +18,18 @@ class CampaignError(ValueError):
 
 
 PAPER_TABLES: dict[str, str] = {
-    "table1": "campaigns.paper:table1",
-    "table2": "campaigns.paper:table2",
-    "table3": "campaigns.table3:table3",
-    "table4": "campaigns.paper:table4",
-    "lab": "campaigns.paper:lab",
+    "table1": "campaigns.kinds.paper:table1",
+    "table2": "campaigns.kinds.paper:table2",
+    "table3": "campaigns.kinds.table3:table3",
+    "table4": "campaigns.kinds.paper:table4",
+    "lab": "campaigns.kinds.paper:lab",
 }
 """Table name → ``module:function`` taking PaperSettings and returning TableOutput (imported lazily)."""
 
 PAPER_TABLE_NAMES = tuple(PAPER_TABLES)
 """Tables a ``kind = \"paper\"`` campaign may list."""
 
-PAPER_TABLE_PARTS: dict[str, str] = {"table3": "campaigns.table3:TABLE3_PARTS"}
+PAPER_TABLE_PARTS: dict[str, str] = {"table3": "campaigns.kinds.table3:TABLE3_PARTS"}
 """Tables computed in parts, one task each: name → ``module:attribute`` of a :class:`TableParts`."""
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from importlib.resources import files
 from typing import ClassVar
 
 from ._values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
                       optional, positive, string)
-from .reference import paper_tables
 
 __all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "InputWorstCase", "NoiseSource",
            "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets"]
@@ -25,11 +25,15 @@ P_F_LOAD = 0.333
 def table3_budgets() -> dict[str, dict[str, float]]:
     """The 16 budgets of Table 3: test name → ``zeta_l_pv, zeta_u_pv, zeta_l_load, zeta_u_load`` [-].
 
-    Read from the shipped copy of the paper's tables, the source ``campaigns.table3`` uses too
-    (not imported here: validating a spec should not import the worst-case solver stack).
+    Read from the shipped copy of the paper's tables (``campaigns/data/paper_tables.csv``), the
+    file :mod:`campaigns.kinds.reference` reads too: the spec reads the data, not the paper
+    kind's modules (validating a spec should not import the worst-case solver stack).
     """
+    import pandas as pd
+
     keys = ("zeta_l_pv", "zeta_u_pv", "zeta_l_load", "zeta_u_load")
-    df = paper_tables()
+    df = pd.read_csv(files("campaigns") / "data" / "paper_tables.csv",
+                     dtype={"table": str, "case": str, "row": str, "metric": str})
     df = df[(df.table == "3") & df.metric.isin(keys)]
     out: dict[str, dict[str, float]] = {}
     for row in df.itertuples():
