@@ -66,8 +66,8 @@ _EXPORTS = {
     "to_toml": "spec",
     "Store": "store",
     "StoreError": "store",
-    "margin": "kinds.stress",
-    "margins_table": "kinds.stress",
+    "margin": "kinds.margins",
+    "margins_table": "kinds.margins",
     "TuneKind": "kinds.tune",
 }
 """Exported name → submodule (spec names through :mod:`~campaigns.spec`, which registers the

@@ -34,7 +34,7 @@ OLD_PATHS = {
     "campaigns.paper_tables": "campaigns.kinds.paper_tables",
     "campaigns.reference": "campaigns.kinds.reference",
     "campaigns.scenarios": "campaigns.kinds.scenarios",
-    "campaigns.stress": "campaigns.kinds.stress",
+    "campaigns.stress": "campaigns.kinds.margins",
     "campaigns.table3": "campaigns.kinds.table3",
     "campaigns.tune": "campaigns.kinds.tune",
     "campaigns.worst_results": "campaigns.kinds.worst_results",

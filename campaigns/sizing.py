@@ -18,7 +18,6 @@ import os
 import re
 from dataclasses import dataclass
 
-from .spec.kind_table import kind_handler
 from .spec._values import SpecError
 from .spec.campaign_spec import CampaignSpec
 from .spec.sources import InputWorstCase, NoiseSource, WorstCaseSource
@@ -312,6 +311,8 @@ def _estimate(costs, workers: int, seconds: float, rows: int) -> SizeEstimate:
 
 def estimate_size(spec: CampaignSpec, workers: int = 1) -> SizeEstimate:
     """Estimate memory and time of ``spec`` on ``workers`` workers, without expanding it (its kind's estimate)."""
+    from .kinds import kind_handler  # the kinds plan with this module's costs
+
     return kind_handler(spec.kind).estimate(spec, workers)
 
 

@@ -75,3 +75,12 @@ def test_a_resumed_paper_run_merges_the_stored_table3_parts_byte_for_byte(tmp_pa
     # they are stored in the chunks) are the same bytes.
     assert (first.computed, again.computed, again.skipped) == (16, 0, 16)
     assert {n: (out / n).read_bytes() for n in files} == files
+
+
+def test_every_kind_has_a_spec_half_and_a_handler_and_the_paper_tables_match():
+    from campaigns.kinds import PAPER_TABLES
+    from campaigns.spec import KIND_SPECS, PAPER_TABLE_NAMES
+
+    # The spec validates kinds and campaign.tables from its own tables; the kinds compute them.
+    assert list(KIND_SPECS) == list(CAMPAIGN_KINDS) == ["sweep", "stress", "paper", "tune"]
+    assert tuple(PAPER_TABLES) == PAPER_TABLE_NAMES

@@ -11,7 +11,7 @@ import pytest
 from campaigns.runner import run_campaign
 from campaigns.kinds.scenarios import closed_loop, plan, worst_case_set
 from campaigns.spec import GridSpec, resolve_spec
-from campaigns.kinds.stress import MARGIN_COLUMNS, margin
+from campaigns.kinds.margins import MARGIN_COLUMNS, margin
 from worstcase import worst_peak
 
 
@@ -95,7 +95,7 @@ def test_margins_keep_several_worstcase_sources_apart(reduced):
         "controller": ["DOBC", "DOBC"], "case": ["box", "budget"], "set": ["box", "budget"],
         "source": ["worstcase"] * 2, "delay": [0.0, 0.0], "budget": ["test16", "test16"],
         "margin": [0.3, 0.36], "df_max": [1.6, 1.37], "plant.H": [1.0, 1.0]})
-    from campaigns.kinds.stress import margins_table
+    from campaigns.kinds.margins import margins_table
 
     m = margins_table(results, reduced)
     assert list(m.columns) == ["controller", "case", "set", "H", "D", "delay", "test", "margin", "worst_df"]

@@ -1,4 +1,7 @@
-"""The paper's table functions: name → ``module:function``, imported lazily, and the task of one table."""
+"""The handler of ``kind = "paper"``: the paper's table functions (name → ``module:function``, imported lazily) as tasks.
+
+Its spec half is :class:`campaigns.spec.paper_kind.PaperKindSpec`.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +9,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
 
-from .paper import TableOutput
+from ..sizing import paper_estimate, paper_table_seconds
+from ..spec._values import SpecError
+from ..spec.paper_kind import PAPER_TABLE_NAMES
 from ..spec.settings import PaperSettings
+from ..store.outputs import write_table_outputs
+from .kind import CampaignKind, KindPlan, register_kind
+from .paper import SettingsError, TableOutput, check_loops
 
-__all__ = ["PAPER_TABLES", "PAPER_TABLE_NAMES", "PAPER_TABLE_PARTS", "CampaignError", "PaperTask", "TableParts",
+__all__ = ["PAPER_TABLES", "PAPER_TABLE_NAMES", "PAPER_TABLE_PARTS", "CampaignError", "PaperKind", "PaperTask", "TableParts",
            "paper_table", "run_paper_table", "table_parts"]
 
 
@@ -24,10 +32,10 @@ PAPER_TABLES: dict[str, str] = {
     "table4": "campaigns.kinds.paper:table4",
     "lab": "campaigns.kinds.paper:lab",
 }
-"""Table name → ``module:function`` taking PaperSettings and returning TableOutput (imported lazily)."""
+"""Table name → ``module:function`` taking PaperSettings and returning TableOutput (imported lazily).
 
-PAPER_TABLE_NAMES = tuple(PAPER_TABLES)
-"""Tables a ``kind = \"paper\"`` campaign may list."""
+Its names are the spec's :data:`~campaigns.spec.paper_kind.PAPER_TABLE_NAMES`, in that order
+(``tests/test_kinds.py`` holds the two together)."""
 
 PAPER_TABLE_PARTS: dict[str, str] = {"table3": "campaigns.kinds.table3:TABLE3_PARTS"}
 """Tables computed in parts, one task each: name → ``module:attribute`` of a :class:`TableParts`."""
@@ -91,3 +99,65 @@ def run_paper_table(task: PaperTask) -> tuple[str, TableOutput]:
     if task.part is None:
         return task.id, paper_table(task.table)(task.settings)
     return task.id, table_parts(task.table).run(task.settings, task.part)
+
+
+class PaperKind(CampaignKind):
+    """The paper's tables, each computed by its table function with :class:`PaperSettings`."""
+
+    name = "paper"
+    unit = "tasks"
+
+    def plan(self, spec):
+        for t in spec.tables:
+            try:
+                paper_table(t)  # fail before touching the folder when a table is unavailable
+            except ValueError as exc:
+                raise SpecError(str(exc), key="campaign.tables", value=t) from None
+        try:
+            check_loops(spec.settings, spec.tables)  # the loops each table builds first
+        except SettingsError as exc:
+            raise SpecError(exc.what, key=f"settings.{exc.name}", value=exc.value) from None
+        tasks, seconds = [], {}
+        for t in spec.tables:
+            parts = table_parts(t)
+            names = (None,) if parts is None else parts.names
+            tasks += [PaperTask(t, spec.settings, part) for part in names]
+            seconds |= {task.id: paper_table_seconds(spec.settings, t) / len(names) for task in tasks[-len(names):]}
+        return KindPlan(tuple(tasks), {t.id: 1 for t in tasks}, len(tasks), seconds=seconds)
+
+    @property
+    def task(self):
+        return run_paper_table
+
+    def store(self, store, result, plan):
+        name, table = result
+        store.write_blob(name, table)
+        return 1
+
+    def result_seconds(self, result, plan, weight):
+        return plan.seconds[result[0]], plan.seconds[result[0]]
+
+    def finish(self, spec, plan, store):
+        merged = TableOutput()
+        for t in spec.tables:
+            parts = table_parts(t)
+            if parts is None:
+                merged.extend(store.read_blob(t))
+            else:
+                merged.extend(parts.merge([store.read_blob(PaperTask(t, spec.settings, n).id) for n in parts.names]))
+        write_table_outputs(store.folder, merged.results, merged.comparison, merged.traces, merged.extra)
+        files = ["results.csv"] + (["paper_comparison.csv"] if merged.comparison else [])
+        files += [f"traces/{n}.csv" for n in merged.traces] + [f"{n}.csv" for n in merged.extra]
+        return tuple(files)
+
+    def summary(self, spec, plan):
+        return f"kind={self.name}, tables {', '.join(spec.tables)}"
+
+    def manifest_parameters(self, spec):
+        return spec.settings.as_dict()
+
+    def estimate(self, spec, workers):
+        return paper_estimate(spec, workers)
+
+
+register_kind(PaperKind())

@@ -35,16 +35,13 @@ import math
 import os
 import socket
 import time
-import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field, fields, replace
-from functools import lru_cache
 
 import numpy as np
 import pandas as pd
 
 from controllers import (
-    ControllerError,
     PiecewiseConstant,
     SettlingBand,
     iae,
@@ -62,11 +59,11 @@ from controllers import (
 
 from ..spec._values import SpecError
 from ..spec.campaign_spec import CampaignSpec
-from ..spec.controller_spec import ControllerSpec
 from ..spec.loop_spec import LoopSpec
 from ..spec.plant_spec import PlantSpec
 from ..spec.sources import InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
-from .stress import margin
+from ..spec.designs import CLOSED_LOOP_ROW, Design, closed_loop, designs
+from .margins import margin
 
 __all__ = [
     "CLOSED_LOOP_ROW",
@@ -79,17 +76,16 @@ __all__ = [
     "Plan",
     "Scenario",
     "closed_loop",
+    "describe_row",
     "designs",
     "noise_rng",
     "plan",
     "run_chunk",
     "stable_hash",
+    "trace_frame",
     "input_worst_case_set",
     "worst_case_set",
 ]
-
-CLOSED_LOOP_ROW = "model"
-"""Controller column of the rows of a closed-loop user model (it has no [[controllers]])."""
 
 TIMING_COLUMNS = ("solve_s",)
 """Columns that depend on the machine, kept out of ``results.csv`` so it is reproducible."""
@@ -110,30 +106,6 @@ def _canonical_default(obj: object) -> object:
 
 
 # --------------------------------------------------------------------------- plan objects
-
-@dataclass(frozen=True, slots=True)
-class Design:
-    """A controller resolved for one loop: the base controller and, for DOBC, the observer.
-
-    Attributes
-    ----------
-    name : str
-        Row label.
-    base : ControllerSpec or None
-        The base controller; None for a closed-loop model (no controller to add).
-    dobc : ControllerSpec or None
-        The DOBC spec (q_order, q_lambda, structure), None for a plain base controller.
-    """
-
-    name: str
-    base: ControllerSpec | None
-    dobc: ControllerSpec | None = None
-
-    @property
-    def uses(self) -> tuple[str, ...]:
-        """Names of the controller specs this design depends on."""
-        return (self.name,) if self.dobc is None else (self.name, self.base.name)
-
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
@@ -232,16 +204,6 @@ class Plan:
 
 # --------------------------------------------------------------------------- expansion
 
-def designs(controllers: dict[str, ControllerSpec]) -> list[Design]:
-    out = []
-    for c in controllers.values():
-        if c.wraps:
-            out.append(Design(c.name, controllers[c.base], c))
-        else:
-            out.append(Design(c.name, c))
-    return out
-
-
 def _apply(spec: CampaignSpec, point: tuple[tuple[str, object], ...]):
     plant, loop = spec.plant, spec.loop
     ctrls = {c.name: c for c in spec.controllers}
@@ -322,37 +284,6 @@ def plan(spec: CampaignSpec) -> Plan:
 
 # --------------------------------------------------------------------------- evaluation
 
-@lru_cache(maxsize=16)
-def closed_loop(plant: PlantSpec, dt: float, delay: float, design: Design):
-    try:
-        with warnings.catch_warnings():
-            # An overflowing matrix exponential warns before it fails; the failure below is the
-            # one line the user gets.
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return _build_loop(plant, dt, delay, design)
-    except (SpecError, ControllerError):
-        raise  # these already say what is wrong and where
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        # Numerical failures (a gain of 1e30, a λ of 1e-300) surface deep in the LTI algebra:
-        # name the design whose loop it is, so the one-line error points at the spec.
-        spec = design.dobc or design.base
-        key = f"controllers.{spec.name}" if spec is not None else "plant"
-        value = dict(spec.values) if spec is not None else plant.model
-        raise SpecError(f"its loop cannot be built at dt={dt!r}, delay={delay!r} "
-                        f"({type(exc).__name__}: {exc})", key=key, value=value) from None
-
-
-def _build_loop(plant: PlantSpec, dt: float, delay: float, design: Design):
-    # Cached per worker process: consecutive chunks of one loop reuse the discretisation.
-    ptype = plant.plant_type()
-    p = plant.params()
-    if design.base is None:  # a closed-loop user model: analysed as it is
-        return ptype.loop(p, None, None, delay=delay, dt=dt)
-    d = design.dobc
-    dobc = ptype.dobc(p, d.q_order, d.q_lambda) if d else None
-    return ptype.loop(p, design.base.build(), dobc, delay=delay, dt=dt, structure=d.structure if d else None)
-
-
 def noise_rng(item: Item, campaign_seed: int) -> np.random.Generator:
     """The noise generator of an item's scenario (see the module docstring)."""
     src, r = item.scenario.source, item.scenario.replicate
@@ -412,7 +343,8 @@ def _index_metrics(tracking: bool, t: np.ndarray, y: np.ndarray, names: tuple[st
     return out
 
 
-def _trace(t: np.ndarray, every: float, dt: float, columns: dict[str, np.ndarray]) -> pd.DataFrame:
+def trace_frame(t: np.ndarray, every: float, dt: float, columns: dict[str, np.ndarray]) -> pd.DataFrame:
+    """A trace table: ``t`` [s] and ``columns`` kept every ``every`` [s] of the ``dt`` [s] grid, t rounded to 1 ns."""
     step = max(1, round(every / dt))
     return pd.DataFrame({"t": np.round(t[::step], 9), **{k: v[::step] for k, v in columns.items()}})
 
@@ -452,7 +384,7 @@ def _simulate_batch(loop, ptype, items: list[Item], ctx: ChunkContext) -> tuple[
     if ctx.traces:
         for i, it in enumerate(items):
             cols = {f"{it.design.name}:{out}": y[i]}
-            traces[it.id] = _trace(r.t, ctx.trace_every, dt, cols)
+            traces[it.id] = trace_frame(r.t, ctx.trace_every, dt, cols)
     return rows, traces
 
 
@@ -535,11 +467,12 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
         cols = {f"{item.design.name}:{output}": r[output][0]}
         for name, pc in wc.inputs.items():
             cols[f"{item.design.name}:{name}"] = pc.samples(loop.dt, r.t.size)[0]
-        traces[item.id] = _trace(r.t, ctx.trace_every, loop.dt, cols)
+        traces[item.id] = trace_frame(r.t, ctx.trace_every, loop.dt, cols)
     return row, traces
 
 
-def _describe(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> dict:
+def describe_row(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> dict:
+    """The leading columns of an item's results row: campaign, case, scenario, controller, grid labels, stability."""
     s = item.scenario
     src = s.source
     row = {"campaign": ctx.campaign, "case": src.name, "scenario": s.id, "controller": item.design.name,
@@ -603,6 +536,6 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
                 values, tr = _simulate_batch(loop, ptype, batch, ctx)
                 metrics.update({it.id: v for it, v in zip(batch, values)})
                 traces.update(tr)
-        rows += [_describe(it, ctx, stable, radius) | metrics[it.id] for it in members]
+        rows += [describe_row(it, ctx, stable, radius) | metrics[it.id] for it in members]
     rows.sort(key=lambda r: r["seq"])
     return ChunkResult(chunk.id, rows, traces, time.perf_counter() - start, f"{socket.gethostname()}:{os.getpid()}")

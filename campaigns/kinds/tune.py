@@ -45,15 +45,16 @@ import pandas as pd
 
 from controllers import PiecewiseConstant, simulate
 
-from ..spec.kind_table import register_kind
-from ..spec._values import SpecError, choice, hint
+from ..spec._values import SpecError
 from ..spec.campaign_spec import CampaignSpec
-from ..spec.grid import GridSpec, check_grid_path
-from .sweep import _SWEEP_TABLES, KindPlan, SweepKind
-from .scenarios import (CLOSED_LOOP_ROW, Chunk, ChunkContext, _describe, _trace, closed_loop, input_worst_case_set,
-                        plan, run_chunk, stable_hash, worst_case_set)
+from ..spec.grid import GridSpec
 from ..spec.sources import InputWorstCase, StepSource, WorstCaseSource
-from ..spec.tune_spec import TuneSpec, parse_tune
+from ..spec.tune_kind import tuned_name
+from ..spec.tune_spec import TuneSpec
+from .kind import KindPlan, register_kind
+from .scenarios import (Chunk, ChunkContext, closed_loop, describe_row, input_worst_case_set, plan, run_chunk,
+                        stable_hash, trace_frame, worst_case_set)
+from .sweep import SweepKind
 
 __all__ = ["POINT_PREFIX", "TuneKind", "TuneProblem", "TuneResult", "TuneState", "TuneTask", "evaluate_point",
            "point_id"]
@@ -166,7 +167,7 @@ def _worst_row(loop, item, objective: str, lp_budget: int, traces: bool, every: 
         r = simulate(loop, wc.inputs, horizon, (output,))
         cols = {f"{item.design.name}:{output}": r[output][0]}
         cols |= {f"{item.design.name}:{name}": pc.samples(loop.dt, r.t.size)[0] for name, pc in wc.inputs.items()}
-        out[item.id] = _trace(r.t, every, loop.dt, cols)
+        out[item.id] = trace_frame(r.t, every, loop.dt, cols)
     return row, out
 
 
@@ -227,7 +228,7 @@ def evaluate_point(task: TuneTask) -> TuneResult:
     for key, members in groups.items():
         loop = loops[key]
         if not stable:
-            rows += [_describe(it, ctx, bool(loop.stable), float(loop.spectral_radius)) for it in members]
+            rows += [describe_row(it, ctx, bool(loop.stable), float(loop.spectral_radius)) for it in members]
             continue
         stepped = tuple(it for it in members if isinstance(it.scenario.source, StepSource))
         if stepped:
@@ -238,7 +239,7 @@ def evaluate_point(task: TuneTask) -> TuneResult:
         for it in members:
             if isinstance(it.scenario.source, (WorstCaseSource, InputWorstCase)):
                 row, tr = _worst_row(loop, it, tune.objective, tune.lp_budget, task.traces, ctx.trace_every)
-                rows.append(_describe(it, ctx, True, float(loop.spectral_radius)) | row)
+                rows.append(describe_row(it, ctx, True, float(loop.spectral_radius)) | row)
                 traces.update(tr)
                 if obj.sign * row[obj.column] > worst:
                     worst, where = obj.sign * row[obj.column], _where(it, tune.paths)
@@ -317,87 +318,12 @@ class TuneKind(SweepKind):
 
     name = "tune"
     unit = "evaluations"
-    tables = _SWEEP_TABLES + ("tune",)
-    description = ("the controller parameters (ranges in [tune.parameters]) that minimise the certified worst "
-                   "case over every worst-case source and grid loop, by differential evolution")
-
-    def parse_extra(self, raw):
-        if "tune" not in raw:
-            raise SpecError("is required: [tune.parameters] PATH = [low, high]", key="tune", value=None)
-        return {"tune": parse_tune(raw["tune"])}
-
-    # ------------------------------------------------------------------ checks
-
-    def check(self, spec):
-        if not isinstance(spec.tune, TuneSpec):
-            raise SpecError("kind='tune' needs a [tune] table", key="tune", value=None)
-        super().check(spec)
-        tune = spec.tune
-        self._check_objective(spec, tune)
-        names = [c.name for c in spec.controllers]
-        if tune.controller is not None and tune.controller not in names:
-            raise SpecError(f"must name a [[controllers]] entry; {hint(tune.controller, names)}",
-                            key="tune.controller", value=tune.controller)
-        design = self._design(spec)
-        uses = set() if design is None else {design.name, design.base or design.name}
-        grid_paths = set(spec.grid.paths)
-        for path, rng in tune.parameters:
-            key = f"tune.parameters.{path}"
-            try:
-                check_grid_path(spec, path, list(rng))
-            except SpecError as exc:
-                raise SpecError(exc.what, key=key, value=list(rng)) from None
-            if path in grid_paths:
-                raise SpecError("is both tuned and a [grid] axis", key=key, value=list(rng))
-            parts = path.split(".")
-            if parts[0] == "controllers" and parts[1] not in uses:
-                raise SpecError(f"does not change the tuned design {self._name(spec)!r}", key=key, value=list(rng))
-        ptype = spec.plant.plant_type()
-        for m, lim in tune.constraints:
-            choice(f"tune.constraints.{m}", m, ptype.metrics)
-            if not any(isinstance(s, StepSource) for s in spec.sources):
-                raise SpecError("limits a nominal step metric: add a type = 'steps' source", key=f"tune.constraints.{m}",
-                                value=lim)
-        if tune.q_lambda_min is not None:
-            tuned = set(tune.paths)
-            for c in spec.controllers:
-                lam = c.gains().get("q_lambda")
-                if lam is not None and f"controllers.{c.name}.q_lambda" not in tuned and lam < tune.q_lambda_min:
-                    raise SpecError(f"is below tune.constraints.q_lambda_min={tune.q_lambda_min!r}",
-                                    key=f"controllers.{c.name}.q_lambda", value=lam)
-
-    @staticmethod
-    def _check_objective(spec, tune):
-        from worstcase import objective, objective_names
-
-        names = [n for n in objective_names(True) if objective(n).reduce is not None]
-        choice("tune.objective", tune.objective, names)
-        if not any(isinstance(s, (WorstCaseSource, InputWorstCase)) for s in spec.sources):
-            raise SpecError("kind='tune' minimises a worst case: add a worstcase source", key="sources",
-                            value=[s.name for s in spec.sources])
-
-    @staticmethod
-    def _name(spec) -> str:
-        if spec.tune.controller is not None:
-            return spec.tune.controller
-        return spec.controllers[-1].name if spec.controllers else CLOSED_LOOP_ROW
-
-    def _design(self, spec):
-        return spec.controller(self._name(spec)) if spec.controllers else None
-
-    def check_stress(self, spec):
-        if spec.stress is not None:
-            raise SpecError("is only used by kind='stress'", key="stress", value="{...}")
-
-    def to_dict(self, spec, out):
-        super().to_dict(spec, out)
-        out["tune"] = spec.tune.as_dict()
 
     # ------------------------------------------------------------------ plan and run
 
     def problem(self, spec) -> TuneProblem:
         base = replace(spec, kind="sweep", tune=None)
-        return TuneProblem(base, spec.tune, self._name(spec))
+        return TuneProblem(base, spec.tune, tuned_name(spec))
 
     def plan(self, spec):
         problem = self.problem(spec)
@@ -507,7 +433,7 @@ _TRAILING = ("objective", "worst", "bound", "margin", "feasible", "stable", "spe
 
 
 def _tune_table(spec: CampaignSpec, state: TuneState, best: str | None) -> pd.DataFrame:
-    from .stress import margin
+    from .margins import margin
 
     tune = spec.tune
     rows = []

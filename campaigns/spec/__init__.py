@@ -79,8 +79,10 @@ from ._values import SpecError
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
 from .controller_spec import ControllerSpec
 from .grid import GridSpec
-from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from .kind_spec import KindSpec, register_kind_spec
+from .kind_table import KIND_SPECS, kind_spec
 from .loop_spec import LoopSpec
+from .paper_kind import PAPER_TABLE_NAMES
 from .plant_spec import PLANT_PRESETS, PlantSpec
 from .sources import (P_F_LOAD, P_F_PV, WORSTCASE_SETS, NoiseSource, Source, StepSource, WorstCaseSource,
                       table3_budgets)
@@ -90,6 +92,7 @@ from .toml_io import spec_to_dict, to_toml
 __all__ = [
     "CONTROLLER_TYPES",
     "KINDS",
+    "KIND_SPECS",
     "PAPER_TABLE_NAMES",
     "PLANT_PRESETS",
     "PLANT_TYPES",
@@ -99,6 +102,7 @@ __all__ = [
     "CampaignSpec",
     "ControllerSpec",
     "GridSpec",
+    "KindSpec",
     "LoopSpec",
     "NoiseSource",
     "OutputSpec",
@@ -110,13 +114,15 @@ __all__ = [
     "WorstCaseSource",
     "load_spec",
     "parse_spec",
+    "register_kind_spec",
     "resolve_spec",
     "shipped_spec_path",
     "shipped_specs",
+    "kind_spec",
     "spec_to_dict",
     "table3_budgets",
     "to_toml",
 ]
 
-KINDS = tuple(CAMPAIGN_KINDS)
-"""Campaign kinds (the registered handlers): a grid of scenarios, the same with margins, paper tables."""
+KINDS = tuple(KIND_SPECS)
+"""Campaign kinds (the registered spec halves): a grid of scenarios, the same with margins, paper tables."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
-from .kind_table import CAMPAIGN_KINDS
+from .kind_spec import KIND_SPECS
 from ._values import boolean, choice, integer, label, positive, string
 from .controller_spec import ControllerSpec
 from .grid import GridSpec
@@ -74,7 +74,7 @@ class CampaignSpec:
     Attributes
     ----------
     name, description, kind : str
-        Identity; ``kind`` names a handler of :data:`campaigns.kinds.CAMPAIGN_KINDS`.
+        Identity; ``kind`` names a kind of :data:`campaigns.spec.KIND_SPECS`.
     seed : int
         Campaign seed: noise seeds derive from it (``paper``: it is ``settings.noise_seed``).
     plant, loop : PlantSpec, LoopSpec or None
@@ -120,10 +120,10 @@ class CampaignSpec:
 
     def __post_init__(self) -> None:
         label("campaign.name", self.name)
-        choice("campaign.kind", self.kind, tuple(CAMPAIGN_KINDS))
+        choice("campaign.kind", self.kind, tuple(KIND_SPECS))
         string("campaign.description", self.description)
         integer("campaign.seed", self.seed, 0)
-        CAMPAIGN_KINDS[self.kind].check(self)
+        KIND_SPECS[self.kind].check(self)
 
     # ---------------------------------------------------------------- helpers
 

@@ -10,7 +10,7 @@ from controllers import controller_type
 from ._values import SpecError, hint, table_of
 from .loop_spec import LoopSpec
 
-__all__ = ["GridSpec", "check_grid_path", "parse_grid"]
+__all__ = ["GridSpec", "check_grid_path", "flatten", "parse_grid"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,11 +73,12 @@ class GridSpec:
         yield from rec(0, ())
 
 
-def _flatten(t: dict, prefix: str = "") -> dict[str, object]:
+def flatten(t: dict, prefix: str = "") -> dict[str, object]:
+    """Nested tables as dotted keys: TOML reads a bare ``plant.H = [...]`` as ``{"plant": {"H": [...]}}``."""
     out: dict[str, object] = {}
     for k, v in t.items():
         if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
     return out
@@ -85,7 +86,7 @@ def _flatten(t: dict, prefix: str = "") -> dict[str, object]:
 
 def _grid_axes(t: dict, key: str) -> tuple[tuple[str, tuple], ...]:
     axes = []
-    for path, values in _flatten(t).items():
+    for path, values in flatten(t).items():
         if not isinstance(values, list):
             raise SpecError("must be a list of values", key=f"{key}.{path}", value=values)
         axes.append((path, tuple(values)))

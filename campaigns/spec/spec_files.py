@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ._values import SpecError, check_keys, hint, table_of
 from .campaign_spec import CampaignSpec
-from ..kinds import CAMPAIGN_KINDS, kind_handler
+from .kind_table import KIND_SPECS, kind_spec
 
 __all__ = ["load_spec", "parse_spec", "resolve_spec", "shipped_spec_path", "shipped_specs"]
 
@@ -23,12 +23,12 @@ __all__ = ["load_spec", "parse_spec", "resolve_spec", "shipped_spec_path", "ship
 def top_keys() -> tuple[str, ...]:
     """The top-level tables a spec may hold: those of every registered kind (read at call time,
     so a kind registered after this module was imported counts too)."""
-    return ("campaign",) + tuple(dict.fromkeys(t for h in CAMPAIGN_KINDS.values() for t in h.tables))
+    return ("campaign",) + tuple(dict.fromkeys(t for h in KIND_SPECS.values() for t in h.tables))
 
 
 def campaign_keys() -> tuple[str, ...]:
     """The keys of ``[campaign]`` over every registered kind."""
-    return tuple(dict.fromkeys(k for h in CAMPAIGN_KINDS.values() for k in h.campaign_keys))
+    return tuple(dict.fromkeys(k for h in KIND_SPECS.values() for k in h.campaign_keys))
 
 
 def parse_spec(raw: dict, origin: str = "<spec>", base_dir: str = ".") -> CampaignSpec:
@@ -61,7 +61,7 @@ def _parse(raw: dict, origin: str, base_dir: str) -> CampaignSpec:
     for key in ("name", "kind"):
         if key not in camp:
             raise SpecError("is required", key=f"campaign.{key}", value=None)
-    handler = kind_handler(camp["kind"])
+    handler = kind_spec(camp["kind"])
     common = {"name": camp["name"], "kind": handler.name, "description": camp.get("description", ""),
               "origin": origin}
     return handler.parse(raw, common, camp, base_dir)

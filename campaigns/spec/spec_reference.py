@@ -6,7 +6,7 @@ kind handlers; ``tests/test_spec_reference.py`` checks that the checked-in
 ``docs/spec-reference.md`` equals its output, so the document cannot drift from the code.
 Regenerate it with::
 
-    python -c "from campaigns.spec_reference import spec_reference; print(spec_reference(), end='')" \\
+    python -c "from campaigns.spec.spec_reference import spec_reference; print(spec_reference(), end='')" \\
         > docs/spec-reference.md
 """
 
@@ -19,7 +19,8 @@ import re
 from controllers import CONTROLLER_TYPES, PLANT_TYPES
 
 from .campaign_spec import OutputSpec, StressSpec
-from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from .kind_table import KIND_SPECS
+from .paper_kind import PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .plant_spec import MODEL_KEYS, PlantSpec
 from .settings import PaperSettings
@@ -85,18 +86,18 @@ def _class_rows(cls: type, skip: tuple[str, ...] = ()) -> list[tuple[str, str, s
 def spec_reference() -> str:
     """The Markdown reference of every spec key (the text of ``docs/spec-reference.md``)."""
     lines = ["# Campaign spec reference", "",
-             "Generated from the spec classes by `campaigns.spec_reference.spec_reference()`; a test keeps this",
+             "Generated from the spec classes by `campaigns.spec.spec_reference.spec_reference()`; a test keeps this",
              "file equal to its output. Units are in brackets. Grid paths (`[grid]`) address any key below as",
              "`plant.KEY`, `plant.parameters.KEY`, `loop.KEY`, `controllers.NAME.KEY` or `sources.NAME.KEY`.", ""]
     lines += ["## `[campaign]`", ""]
     rows = [("name", "required", "Campaign name (letters, digits, `_ . + -`); the default output folder."),
-            ("kind", "required", "One of: " + "; ".join(f"`{k}`: {h.description}" for k, h in CAMPAIGN_KINDS.items())),
+            ("kind", "required", "One of: " + "; ".join(f"`{k}`: {h.description}" for k, h in KIND_SPECS.items())),
             ("description", "`''`", "One line shown by `wc-campaign list`."),
             ("seed", "`0`", "Campaign seed; noise seeds derive from it (`paper`: it is `settings.noise_seed`)."),
             ("tables", "required (paper)", "Paper tables to run: " + ", ".join(f"`{t}`" for t in PAPER_TABLE_NAMES))]
     lines += _table(rows)
     lines += ["Tables each kind reads:", ""]
-    lines += [f"- `{k}`: " + ", ".join(f"`[{t}]`" for t in h.tables) for k, h in CAMPAIGN_KINDS.items()]
+    lines += [f"- `{k}`: " + ", ".join(f"`[{t}]`" for t in h.tables) for k, h in KIND_SPECS.items()]
     lines += ["", "## `[plant]` (sweep, stress)", "", "Either a registered preset with overrides of its parameters,",
               "or a user model (`model = ...`).", ""]
     for r in PLANT_TYPES.values():

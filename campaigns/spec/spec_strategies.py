@@ -29,7 +29,8 @@ from controllers import CONTROLLER_TYPES, PLANT_TYPES, plant_type
 from worstcase.strategies import LFC_RANGES, _check_choice, _fail  # the same argument errors as the loop strategies
 
 from .campaign_spec import OutputSpec, StressSpec
-from ..kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from .kind_table import KIND_SPECS
+from .paper_kind import PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .settings import PaperSettings
 from .sources import SOURCE_TYPES, WORSTCASE_SETS
@@ -161,7 +162,7 @@ def _paper_doc(draw) -> dict:
     return doc
 
 
-_SPEC_KINDS = tuple(k for k in CAMPAIGN_KINDS if k in ("sweep", "stress", "paper"))
+_SPEC_KINDS = tuple(k for k in KIND_SPECS if k in ("sweep", "stress", "paper"))
 # The kinds whose documents these strategies build; a tune spec's validity depends on the
 # stability of its probed loops, which a random document cannot promise (tests/test_tune.py).
 

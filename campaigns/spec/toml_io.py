@@ -8,7 +8,7 @@ import re
 from typing import Any
 
 from .campaign_spec import CampaignSpec
-from ..kinds import kind_handler
+from .kind_table import kind_spec
 
 __all__ = ["spec_to_dict", "to_toml"]
 
@@ -20,7 +20,7 @@ def spec_to_dict(spec: CampaignSpec) -> dict[str, Any]:
     """
     camp: dict[str, Any] = {"name": spec.name, "kind": spec.kind, "description": spec.description, "seed": spec.seed}
     out: dict[str, Any] = {"campaign": camp}
-    kind_handler(spec.kind).to_dict(spec, out)
+    kind_spec(spec.kind).to_dict(spec, out)
     return out
 
 

@@ -24,7 +24,7 @@ from typing import ClassVar
 
 from ._values import (SpecError, boolean, check_keys, integer, label, number, optional, positive, string,
                       table_of)
-from .grid import _flatten  # bare dotted keys arrive as nested tables, as in [grid]
+from .grid import flatten  # bare dotted keys arrive as nested tables, as in [grid]
 
 __all__ = ["TuneSpec", "parse_tune"]
 
@@ -181,7 +181,7 @@ def parse_tune(raw: object) -> TuneSpec:
         params = table_of("parameters", t.pop("parameters", {}))
         constraints = dict(table_of("constraints", t.pop("constraints", {})))
         floor = constraints.pop("q_lambda_min", None)
-        spec = TuneSpec(parameters=tuple(_flatten(params).items()), constraints=tuple(constraints.items()),
+        spec = TuneSpec(parameters=tuple(flatten(params).items()), constraints=tuple(constraints.items()),
                         q_lambda_min=floor, **t)
     except SpecError as exc:
         raise exc.within("tune") from None
