@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from plants.registry import Registry
+
 from ._errors import ControllerError
 from .pid import PID, Integral
 from .qfilter import QFilter
@@ -57,24 +59,18 @@ class ControllerType:
             raise ControllerError(f"ControllerType {self.name}: wraps=True needs a 'base' key")
 
 
-CONTROLLER_TYPES: dict[str, ControllerType] = {}
+CONTROLLER_TYPES: Registry[ControllerType] = Registry("controller type", ControllerError)
 """Controller type name → record (in registration order)."""
 
 
 def register_controller(record: ControllerType) -> ControllerType:
     """Add a controller type; a name can be registered once."""
-    if record.name in CONTROLLER_TYPES:
-        raise ControllerError(f"controller type={record.name!r} is already registered")
-    CONTROLLER_TYPES[record.name] = record
-    return record
+    return CONTROLLER_TYPES.register(record.name, record)
 
 
 def controller_type(name: str) -> ControllerType:
     """The record of ``name``."""
-    try:
-        return CONTROLLER_TYPES[name]
-    except KeyError:
-        raise ControllerError(f"controller type={name!r}: not one of {', '.join(CONTROLLER_TYPES)}") from None
+    return CONTROLLER_TYPES.lookup(name)
 
 
 register_controller(ControllerType(

@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from plants import APPENDIX_A_AVR, APPENDIX_A_LFC, PAPER_LAB, AVRParameters, LabParameters, LFCParameters
+from plants.registry import Registry
 
 from ._errors import ControllerError
 from .dobc import DOBC
@@ -98,27 +99,21 @@ class PlantType:
         return next(iter(self.presets))
 
 
-PLANT_TYPES: dict[str, PlantType] = {}
+PLANT_TYPES: Registry[PlantType] = Registry("plant type", ControllerError)
 """Plant type name → record (in registration order)."""
 
 
 def register_plant(record: PlantType) -> PlantType:
     """Add a plant type; names and preset names can be registered once."""
-    if record.name in PLANT_TYPES:
-        raise ControllerError(f"plant type={record.name!r} is already registered")
     taken = {p for r in PLANT_TYPES.values() for p in r.presets} & set(record.presets)
     if taken:
         raise ControllerError(f"plant type={record.name!r}: presets={sorted(taken)} are already registered")
-    PLANT_TYPES[record.name] = record
-    return record
+    return PLANT_TYPES.register(record.name, record)
 
 
 def plant_type(name: str) -> PlantType:
     """The record of ``name``."""
-    try:
-        return PLANT_TYPES[name]
-    except KeyError:
-        raise ControllerError(f"plant type={name!r}: not one of {', '.join(PLANT_TYPES)}") from None
+    return PLANT_TYPES.lookup(name)
 
 
 def preset_plant_type(preset: str) -> PlantType:

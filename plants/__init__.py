@@ -4,6 +4,7 @@ from ._validate import ParameterError
 from .avr import APPENDIX_A_AVR, AVRParameters, avr_forward, avr_open_loop, avr_sensor
 from .lab import PAPER_LAB, LabParameters, lab_plant
 from .lfc import APPENDIX_A_LFC, LFCParameters, lfc_nominal_model, lfc_plant
+from .registry import Registry
 
 __all__ = [
     "ParameterError",
@@ -19,4 +20,5 @@ __all__ = [
     "LabParameters",
     "PAPER_LAB",
     "lab_plant",
+    "Registry",
 ]

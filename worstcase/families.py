@@ -34,6 +34,8 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
+from plants.registry import Registry
+
 from ._set_errors import InfeasibleSetError, SetDefinitionError, infeasible
 
 __all__ = [
@@ -119,7 +121,7 @@ class ConstraintFamily:
         """Closed-form emptiness test against the box; raises :class:`InfeasibleSetError`."""
 
 
-FAMILIES: dict[str, type[ConstraintFamily]] = {}
+FAMILIES: Registry[type[ConstraintFamily]] = Registry("constraint family", SetDefinitionError)
 """Registered constraint families by group label."""
 
 
@@ -137,10 +139,11 @@ def register_family(cls: type[ConstraintFamily]) -> type[ConstraintFamily]:
     group = cls.group
     if not isinstance(group, str) or not group:
         raise SetDefinitionError(f"register_family: {cls.__name__}.group={group!r} must be a non-empty string")
-    if FAMILIES.get(group, cls) is not cls:
+    if FAMILIES.get(group) is cls:
+        return cls
+    if group in FAMILIES:
         raise SetDefinitionError(f"register_family: group={group!r} is already {FAMILIES[group].__name__}")
-    FAMILIES[group] = cls
-    return cls
+    return FAMILIES.register(group, cls)
 
 
 def _nonnegative(owner: str, key: str, value: object) -> float:

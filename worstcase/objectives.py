@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plants.registry import Registry
+
 __all__ = ["Objective", "OBJECTIVE_REGISTRY", "register", "objective", "objective_names", "peak_type_names"]
 
 
@@ -90,7 +92,7 @@ class Objective:
         return self.unit.format(unit=output_unit)
 
 
-OBJECTIVE_REGISTRY: dict[str, Objective] = {}
+OBJECTIVE_REGISTRY: Registry[Objective] = Registry("objective", ValueError)
 """Name → :class:`Objective`; filled by :func:`register`."""
 
 
@@ -98,8 +100,7 @@ def register(obj: Objective) -> Objective:
     """Add ``obj`` to :data:`OBJECTIVE_REGISTRY` (a name may be registered once)."""
     if obj.name in OBJECTIVE_REGISTRY:
         raise ValueError(f"register: objective name={obj.name!r} is already registered")
-    OBJECTIVE_REGISTRY[obj.name] = obj
-    return obj
+    return OBJECTIVE_REGISTRY.register(obj.name, obj)
 
 
 def objective(name: str) -> Objective:
@@ -108,7 +109,8 @@ def objective(name: str) -> Objective:
     for k, v in OBJECTIVE_REGISTRY.items():
         if k.lower() == key:
             return v
-    raise KeyError(f"objective={name!r} is not registered; choose one of {objective_names()}")
+    raise KeyError(f"objective={name!r} is not registered; choose one of {objective_names()}"
+                   f"{OBJECTIVE_REGISTRY.hint(name)}")
 
 
 def objective_names(exact_only: bool = False) -> tuple[str, ...]:

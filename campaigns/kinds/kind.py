@@ -23,6 +23,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
+from plants.registry import Registry
+
 from ..spec._values import choice
 from ..spec.campaign_spec import CampaignSpec
 
@@ -113,18 +115,15 @@ class CampaignKind:
         raise NotImplementedError
 
 
-CAMPAIGN_KINDS: dict[str, CampaignKind] = {}
+CAMPAIGN_KINDS: Registry[CampaignKind] = Registry("campaign kind", ValueError)
 """Kind name → handler, in registration order (complete once :mod:`campaigns.kinds` is imported)."""
 
 
 def register_kind(handler: CampaignKind) -> CampaignKind:
     """Add a campaign kind handler; a name can be registered once."""
-    if handler.name in CAMPAIGN_KINDS:
-        raise ValueError(f"campaign kind={handler.name!r} is already registered")
-    CAMPAIGN_KINDS[handler.name] = handler
-    return handler
+    return CAMPAIGN_KINDS.register(handler.name, handler)
 
 
 def kind_handler(kind: str) -> CampaignKind:
     """The handler of ``kind`` (a SpecError naming ``campaign.kind`` otherwise)."""
-    return CAMPAIGN_KINDS[choice("campaign.kind", kind, tuple(CAMPAIGN_KINDS))]
+    return CAMPAIGN_KINDS[choice("campaign.kind", kind, CAMPAIGN_KINDS.names())]

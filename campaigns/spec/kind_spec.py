@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+from plants.registry import Registry
+
 from ._values import SpecError, choice
 
 __all__ = ["KIND_SPECS", "KindSpec", "kind_spec", "register_kind_spec"]
@@ -45,18 +47,15 @@ class KindSpec:
                 raise SpecError(f"is not used by kind={self.name!r}", key=key, value="...")
 
 
-KIND_SPECS: dict[str, KindSpec] = {}
+KIND_SPECS: Registry[KindSpec] = Registry("campaign kind", ValueError)
 """Kind name → its :class:`KindSpec`, in registration order (complete once :mod:`campaigns.spec` is imported)."""
 
 
 def register_kind_spec(record: KindSpec) -> KindSpec:
     """Add a kind's spec half; a name can be registered once."""
-    if record.name in KIND_SPECS:
-        raise ValueError(f"campaign kind={record.name!r} is already registered")
-    KIND_SPECS[record.name] = record
-    return record
+    return KIND_SPECS.register(record.name, record)
 
 
 def kind_spec(kind: str) -> KindSpec:
     """The spec half of ``kind`` (a SpecError naming ``campaign.kind`` otherwise)."""
-    return KIND_SPECS[choice("campaign.kind", kind, tuple(KIND_SPECS))]
+    return KIND_SPECS[choice("campaign.kind", kind, KIND_SPECS.names())]
