@@ -1,8 +1,8 @@
 """Campaigns: the paper's tables, parameter sweeps, stress tests and the ``wc-campaign`` runner.
 
 Layers: :mod:`~campaigns.spec` (TOML → validated frozen spec; one module per concept behind
-it), :mod:`~campaigns.kinds` (the kind handlers), :mod:`~campaigns.user_models` (``model =``
-references), :mod:`~campaigns.scenarios`
+it), :mod:`~campaigns.kinds` (the kind handlers), :mod:`~campaigns.spec.user_models` (``model =``
+references), :mod:`~campaigns.kinds.scenarios`
 (spec → scenarios and chunks; evaluating a chunk), :mod:`~campaigns.executors` (where chunks
 run), :mod:`~campaigns.store` (chunk files, manifest, resume), :mod:`~campaigns.runner`
 (all of it for one folder), :mod:`~campaigns.progress` (the smoothed ETA), :mod:`~campaigns.cli` (``wc-campaign``).

@@ -4,8 +4,8 @@ The estimate never expands the grid (a 10⁴ × 10⁴ grid or 10⁸ noise replic
 hours and gigabytes just to list), it multiplies the spec's numbers: rows = grid points ×
 Σ replicates × controllers, samples = horizon / dt + 1, worst-case periods =
 (set_horizon − t0) / tau per channel. Every cost is one named constant below, measured on
-this code base (``tracemalloc`` peaks of :func:`campaigns.scenarios.plan`,
-:func:`campaigns.scenarios.run_chunk` and :func:`worstcase.worst_peak`); change it here when
+this code base (``tracemalloc`` peaks of :func:`campaigns.kinds.scenarios.plan`,
+:func:`campaigns.kinds.scenarios.run_chunk` and :func:`worstcase.worst_peak`); change it here when
 the engine changes. Each campaign kind's handler estimates its own spec
 (:meth:`campaigns.kinds.CampaignKind.estimate`, with :func:`sweep_estimate` or
 :func:`paper_estimate`).
@@ -13,13 +13,13 @@ the engine changes. Each campaign kind's handler estimates its own spec
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from dataclasses import dataclass
 
-from .spec._values import SpecError
+from .spec._values import SpecError, format_bytes, number
 from .spec.campaign_spec import CampaignSpec
+from .spec.loop_spec import LOOP_BYTES_PER_STATE_SQUARED, check_delay_states
 from .spec.sources import InputWorstCase, NoiseSource, WorstCaseSource
 
 __all__ = [
@@ -128,15 +128,6 @@ class SizeEstimate:
     what: str
 
 
-def format_bytes(n: float) -> str:
-    """``1.5 GiB``-style size."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    raise AssertionError("unreachable")
-
-
 def _format_seconds(s: float) -> str:
     for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if s >= size:
@@ -164,9 +155,10 @@ def default_max_memory() -> int:
 
 
 def _grid_values(spec: CampaignSpec, path: str) -> list:
+    """The numbers of a grid axis, refused (by the spec reader) if they would overflow the estimate."""
     axes = spec.grid.cartesian + tuple(a for g in spec.grid.zipped for a in g)
-    return [v for p, values in axes if p == path for v in values
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+    return [number(f"grid.{p}", v) for p, values in axes if p == path for v in values
+            if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
 def _extreme(spec: CampaignSpec, path: str, base: float, pick) -> tuple[float, str]:
@@ -206,6 +198,8 @@ def sweep_estimate(spec: CampaignSpec, workers: int) -> SizeEstimate:
     dt, dt_key = _extreme(spec, "loop.dt", spec.loop.dt, min)
     samples = horizon / dt + 1
     sample_key = _largest([(h_key, horizon, horizon / _LOOP_HORIZON), (dt_key, dt, _LOOP_DT / dt)])
+    delay, delay_key = _extreme(spec, "loop.delay", spec.loop.delay, max)
+    states = check_delay_states(delay_key, delay, dt)  # each delay register is a state of every loop
     for s in spec.sources:
         if isinstance(s, NoiseSource):
             r, key = _extreme(spec, f"sources.{s.name}.replicates", s.replicates, max)
@@ -229,6 +223,9 @@ def sweep_estimate(spec: CampaignSpec, workers: int) -> SizeEstimate:
          _largest([(*sample_key, samples / (_LOOP_HORIZON / _LOOP_DT)), chunk_key]),
          f"{batch} scenarios x {samples:.3g} samples per chunk"),
     ]
+    if states:
+        costs.append((workers * LOOP_BYTES_PER_STATE_SQUARED * float(states) ** 2, (delay_key, delay),
+                      f"{states} delay states per loop"))
     if searches:
         wc_bytes, _, key, what = max(searches, key=lambda c: c[0])
         costs.append((workers * wc_bytes, key, what))
@@ -289,7 +286,7 @@ def paper_table_seconds(settings, table: str) -> float:
 
 
 def item_seconds(item) -> float:
-    """Expected compute time of one planned row (:class:`campaigns.scenarios.Item`) [s].
+    """Expected compute time of one planned row (:class:`campaigns.kinds.scenarios.Item`) [s].
 
     A worst-case row costs one search over its set's periods; any other row its share of a
     batched simulation. The progress bar weighs finished work by these times.
@@ -326,7 +323,10 @@ def check_size(spec: CampaignSpec, max_memory: int | None = None, workers: int =
         key that makes the dominating cost big.
     """
     limit = default_max_memory() if max_memory is None else max_memory
-    est = estimate_size(spec, workers)
+    try:
+        est = estimate_size(spec, workers)
+    except SpecError as exc:
+        raise exc.in_file(spec.origin) if spec.origin and not exc.file else exc from None
     if est.bytes > limit:
         raise SpecError(f"the campaign needs about {format_bytes(est.bytes)} of memory ({est.what}, {workers} "
                         f"workers) and {_format_seconds(est.seconds)} of compute, more than "

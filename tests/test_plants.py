@@ -1,11 +1,13 @@
 """Plants: closed forms (DC gains, droop steady state) and bad parameters."""
 
+import re
+
 import control as ct
 import numpy as np
 import pytest
 
 from plants import (APPENDIX_A_AVR, APPENDIX_A_LFC, AVRParameters, LabParameters, LFCParameters, ParameterError,
-                    avr_open_loop, lab_plant, lfc_nominal_model, lfc_plant)
+                    avr_forward, avr_open_loop, avr_sensor, lab_plant, lfc_nominal_model, lfc_plant)
 
 
 def test_power_system_constants_follow_elgerd():
@@ -48,10 +50,25 @@ def test_lab_plant_dc_gain():
     (AVRParameters, {"T_r": 0.0}, "T_r=0.0"),
     (AVRParameters, {"K_a": -1.0}, "K_a=-1.0"),
     (LabParameters, {"a0": -4661.0}, "a0=-4661.0"),
-], ids=["R0", "negTg", "nanH", "strD", "Tr0", "negKa", "nega0"])
+    (LFCParameters, {"H": 1e308}, "H=1e+308 must be in"),
+    (LFCParameters, {"T_lc": 1e-308}, "T_lc=1e-308 must be in"),
+    (AVRParameters, {"K_a": 1e13}, "K_a=10000000000000.0 must be in"),
+    (LabParameters, {"b0": 1e-13}, "b0=1e-13 must be in"),
+], ids=["R0", "negTg", "nanH", "strD", "Tr0", "negKa", "nega0", "H-huge", "Tlc-tiny", "Ka-above-max", "b0-below-min"])
 def test_bad_parameters(cls, kwargs, needle):
-    with pytest.raises(ParameterError, match=needle.replace("(", r"\(").replace(".", r"\.")):
+    with pytest.raises(ParameterError, match=re.escape(needle)):
         cls(**kwargs)
+
+
+@pytest.mark.parametrize("builder,cls", [
+    (lfc_plant, "LFCParameters"), (lfc_nominal_model, "LFCParameters"), (avr_open_loop, "AVRParameters"),
+    (avr_forward, "AVRParameters"), (avr_sensor, "AVRParameters"), (lab_plant, "LabParameters"),
+], ids=["lfc_plant", "lfc_nominal_model", "avr_open_loop", "avr_forward", "avr_sensor", "lab_plant"])
+@pytest.mark.parametrize("bad", ["x", None, APPENDIX_A_LFC.H], ids=["str", "none", "float"])
+def test_builders_name_a_wrong_parameter_set(builder, cls, bad):
+    # It used to be an AttributeError from deep inside the builder.
+    with pytest.raises(ParameterError, match=re.escape(f"{builder.__name__}: p={bad!r} must be a {cls}")):
+        builder(bad)
 
 
 def test_with_rejects_unknown_name():

@@ -9,6 +9,7 @@ import pytest
 
 from campaigns import cli
 from campaigns.kinds.scenarios import plan
+from campaigns.spec.loop_spec import MAX_DELAY_STATES, check_delay_states, delay_states
 from campaigns.sizing import (
     BASE_BYTES,
     BYTES_PER_ROW,
@@ -90,15 +91,52 @@ BIG = [
 @pytest.mark.parametrize(("text", "key"), BIG)
 @pytest.mark.parametrize("command", ["validate", "run"])
 def test_a_spec_too_big_for_the_machine_is_refused_in_one_line(tmp_path, capsys, text, key, command):
-    path = tmp_path / "big.toml"
+    path, line = _refused(tmp_path, capsys, text, command)
+    assert line.startswith(f"wc-campaign: error: {path}: {key}"), line
+    assert "of memory" in line and "more than --max-memory=" in line
+
+
+def _refused(tmp_path, capsys, text: str, command: str) -> tuple:
+    """The spec file and the one error line of ``command`` on ``text`` (exit 2, no output folder)."""
+    path = tmp_path / "spec.toml"
     path.write_text(text)
     out = tmp_path / "out"
     args = [command, str(path)] + (["--out", str(out), "--quiet"] if command == "run" else [])
     assert cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"wc-campaign: error: {path}: {key}"), err
-    assert "of memory" in err[0] and "more than --max-memory=" in err[0]
-    assert not out.exists()
+    assert len(err) == 1 and not out.exists(), err
+    return path, err[0]
+
+
+DELAYS = [
+    # 100 000 s at dt = 1 ms: 1e8 delay states, 2e17 B to build each loop (it used to pass validate
+    # and die in run on a 728 TiB array); 20 s at dt = 10 ms: 2 000 states (validate took > 200 s).
+    pytest.param("[loop]\ndelay = 100000.0\n", "loop.delay=100000.0", "1e+08 delay states", "178 PiB", id="1e5 s"),
+    pytest.param("[loop]\ndt = 0.01\ndelay = 20.0\n", "loop.delay=20.0", "2000 delay states", "76.3 MiB",
+                 id="20 s at 10 ms"),
+    pytest.param("[grid]\nloop.delay = [0.0, 100000.0]\n", "grid.loop.delay=100000.0", "1e+08 delay states",
+                 "178 PiB", id="grid 1e5 s"),
+]
+
+
+@pytest.mark.parametrize(("extra", "key", "states", "memory"), DELAYS)
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_delay_states_are_counted(tmp_path, capsys, extra, key, states, memory, command):
+    text = BASE.format(horizon=30.0)
+    if extra.startswith("[loop]"):
+        text = text.replace("[loop]\n", extra)
+    else:
+        text += extra
+    path, line = _refused(tmp_path, capsys, text, command)
+    # 20 B per squared state (LOOP_BYTES_PER_STATE_SQUARED): 20·(1e8)² B = 178 PiB, 20·2000² B = 76.3 MiB.
+    assert line.startswith(f"wc-campaign: error: {path}: {key}: needs delay/dt="), line
+    assert states in line and memory in line and "MAX_DELAY_STATES=1000" in line
+
+
+def test_delay_states_at_the_limit_are_admitted():
+    # 1 s at dt = 1 ms is exactly MAX_DELAY_STATES registers; a fractional delay keeps one more.
+    assert check_delay_states("loop.delay", 1.0, 1e-3) == MAX_DELAY_STATES
+    assert delay_states(0.0205, 1e-3) == 21 and delay_states(0.02, 1e-3) == 20 and delay_states(0.0, 1e-3) == 0
 
 
 def test_max_memory_decides(tmp_path, capsys):

@@ -47,7 +47,7 @@ class KindPlan:
     total : int
         Sum of the weights.
     detail : object
-        What :meth:`CampaignKind.finish` needs (e.g. the scenario :class:`~campaigns.scenarios.Plan`).
+        What :meth:`CampaignKind.finish` needs (e.g. the scenario :class:`~campaigns.kinds.scenarios.Plan`).
     seconds : dict of str to float
         Task id → expected compute time [s] (:mod:`campaigns.sizing`), which the ETA weighs
         finished work by; empty: every unit of weight costs the same.

@@ -393,7 +393,7 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
 
     Every deviation limit scales by k about the forecast: box and budget bounds
     ζ → 1 ± k·|ζ − 1|, ramp and total-variation limits × k. The set of deviations is then
-    k·S, so the worst peak is k times the worst peak over S (see :mod:`campaigns.stress`).
+    k·S, so the worst peak is k times the worst peak over S (see :mod:`campaigns.kinds.margins`).
     """
     # worstcase pulls in cvxpy: imported only where a worst case is actually computed.
     from worstcase import BudgetSet, JointSet, PeriodGrid
@@ -415,7 +415,7 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
 
 
 def input_worst_case_set(source: InputWorstCase, scale: float | None = None):
-    """The one-channel set of an :class:`~campaigns.sources.InputWorstCase` at deviation scale ``scale``."""
+    """The one-channel set of an :class:`~campaigns.spec.sources.InputWorstCase` at deviation scale ``scale``."""
     from worstcase import BudgetSet, JointSet, PeriodGrid
 
     k = source.scale if scale is None else scale

@@ -25,7 +25,7 @@ Which files count
 
 Not counted, by design: modules of installed distributions and of the standard library
 (their versions decide, and ``wc-dobc``'s own code enters every chunk's tag through
-:func:`campaigns.outputs.code_version`), extension modules, modules imported by a computed
+:func:`campaigns.store.outputs.code_version`), extension modules, modules imported by a computed
 name (``importlib.import_module(name)``) and data files a model function opens itself. A
 model that reads such a file should take it as a ``.npz``/``.mat`` model instead, or keep it
 in a Python module of its package.

@@ -3,13 +3,13 @@
 Preset form: ``preset = "APPENDIX_A_LFC"`` plus overrides of its parameters (``H = 2.0``);
 the presets are those of :data:`controllers.PLANT_TYPES`.
 
-Model form (see :mod:`campaigns.user_models`): ``model = "package.module:function"`` (the
+Model form (see :mod:`campaigns.spec.user_models`): ``model = "package.module:function"`` (the
 spec's folder is on the import path) or ``model = "file.npz"`` / ``"file.mat"`` (relative
 to the spec), with ``[plant.signals]`` mapping the harness's names to the model's and
 ``[plant.parameters]`` the keyword arguments of the function (gridable as
 ``plant.parameters.NAME``). ``nominal = "module:function"`` gives DOBC its nominal model.
 ``[plant.files]`` (path → sha256) records the content of every file the model loads
-(:mod:`campaigns.model_files`); the resolved spec always has it, a spec may state it to pin
+(:mod:`campaigns.spec.model_files`); the resolved spec always has it, a spec may state it to pin
 that content.
 
 A model module is code: reading the spec imports it and calls its function.

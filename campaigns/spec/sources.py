@@ -99,7 +99,7 @@ class NoiseSource:
     seed : int or None
         Explicit seed: replicate r uses ``numpy.random.default_rng(seed + r)`` (seed 2023,
         replicate 0 is Table 4 Case D's noise). None: derived from the campaign seed and the
-        disturbance (see :mod:`campaigns.scenarios`).
+        disturbance (see :mod:`campaigns.kinds.scenarios`).
     replicates : int
         Independent noise realisations per scenario.
     t_step : float

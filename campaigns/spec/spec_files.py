@@ -1,4 +1,4 @@
-"""Reading campaign files: TOML → validated :class:`~campaigns.campaign_spec.CampaignSpec`, and the shipped ones.
+"""Reading campaign files: TOML → validated :class:`~campaigns.spec.campaign_spec.CampaignSpec`, and the shipped ones.
 
 Every key is checked: an unknown key names the closest valid one, a wrong type or an
 impossible value names the key and the value; :class:`~campaigns.spec.SpecError` prints as

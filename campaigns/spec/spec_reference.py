@@ -117,7 +117,7 @@ def spec_reference() -> str:
               "worker: name only modules you trust. Whatever they raise or exit with (an exception, `sys.exit`, a",
               "`KeyboardInterrupt` of their own) is one line `FILE: plant.model=...: ...` with exit code 2; `os._exit`",
               "and a module that never returns cannot be caught (the command exits with that code, or waits).",
-              "`[plant.files]` records the sha256 of every file the model loads (`campaigns.model_files`): an edited",
+              "`[plant.files]` records the sha256 of every file the model loads (`campaigns.spec.model_files`): an edited",
               "module or a replaced `.npz`/`.mat` file changes the spec hash, so `--resume` never reuses its results.",
               "A grid point whose loop is unstable is a row with `stable = false`; a spec whose every loop is unstable",
               "is refused.", ""]

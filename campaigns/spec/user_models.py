@@ -25,7 +25,7 @@ raises itself) is one :class:`~campaigns.spec.SpecError` line naming the key; a 
 meanwhile stays an interrupt. Nothing can catch ``os._exit`` or a module that never
 returns (a sleep, an endless loop): the command exits with that code, or waits.
 
-The files a model loads are fingerprinted (:mod:`campaigns.model_files`) and recorded as
+The files a model loads are fingerprinted (:mod:`campaigns.spec.model_files`) and recorded as
 ``[plant.files]``: an edited module or a replaced ``.npz``/``.mat`` file is another spec
 (another spec hash, other chunk names), so ``--resume`` never reuses its results. A
 process loads a model again when its files changed on disk (a module named like one it
@@ -77,7 +77,7 @@ class LoadedModel:
     """A user model resolved: its system (harness names), DOBC nominal model and plant record.
 
     ``files`` are the files the model loaded, as ``(path, sha256)`` sorted by path
-    (:func:`campaigns.model_files.model_file_hashes`); ``paths`` the same files on disk and
+    (:func:`campaigns.spec.model_files.model_file_hashes`); ``paths`` the same files on disk and
     ``signature`` what ``os.stat`` said of them when they were read.
     """
 
@@ -150,7 +150,7 @@ def _forget_stale(module: str, root: Path, sources: dict[str, bytes]) -> None:
 
 
 def _import(ref: str, key: str, base_dir: str) -> tuple[object, dict[str, bytes], Path]:
-    """The function a reference names, the sources of its module (:mod:`campaigns.model_files`) and its import root."""
+    """The function a reference names, the sources of its module (:mod:`campaigns.spec.model_files`) and its import root."""
     if not _REFERENCE.match(ref):
         raise SpecError("must be 'package.module:function' or a .npz/.mat file", key=key, value=ref)
     module, func = ref.split(":")
@@ -339,9 +339,9 @@ _GENERATION: dict[tuple, int] = {}
 
 
 def load_plant_model(plant) -> LoadedModel:
-    """The resolved model of a :class:`~campaigns.plant_spec.PlantSpec` in model form.
+    """The resolved model of a :class:`~campaigns.spec.plant_spec.PlantSpec` in model form.
 
-    Cached per process while its files stay as they were read (:func:`~campaigns.model_files.file_signature`);
+    Cached per process while its files stay as they were read (:func:`~campaigns.spec.model_files.file_signature`);
     an edited module or a replaced file is imported or read again.
 
     Raises

@@ -11,7 +11,7 @@ Layout of ``DIR`` (a complete run, and nothing else)::
     results_long.csv                 results.csv in long form: scenario, metric, value, unit
     report.html                      rendered from the files above
 
-``tag`` hashes the spec hash, the seed and :func:`campaigns.outputs.code_version`: a chunk
+``tag`` hashes the spec hash, the seed and :func:`campaigns.store.outputs.code_version`: a chunk
 of another spec, seed or code base is never merged.
 
 Safety rules
@@ -26,7 +26,7 @@ Safety rules
   continues the staging folder; a fresh run of a complete folder starts from its chunks
   when ``--resume`` is given.
 * **One run at a time.** ``.DIR.wc-lock`` (``flock``) names the run holding it; a second run
-  is refused, a lock left by a dead run is broken (see :mod:`campaigns._lock`).
+  is refused, a lock left by a dead run is broken (see :mod:`campaigns.store._lock`).
 * **Checksums.** Every chunk file and output file has its sha256 in the manifest (chunk
   seals during a run). Damaged chunks are recomputed on ``--resume``, never merged;
   :meth:`Store.verify` (``wc-campaign report``) refuses a folder whose files do not match.
