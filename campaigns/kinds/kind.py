@@ -29,7 +29,7 @@ from ..spec._values import choice
 from ..spec.campaign_spec import CampaignSpec
 
 if TYPE_CHECKING:
-    from ..sizing import SizeEstimate
+    from .costs import SizeEstimate
 
 __all__ = ["CAMPAIGN_KINDS", "CampaignKind", "KindPlan", "kind_handler", "register_kind"]
 

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
 
-from ..sizing import paper_estimate, paper_table_seconds
+from .costs import paper_estimate, paper_table_seconds
 from ..spec._values import SpecError
 from ..spec.paper_kind import PAPER_TABLE_NAMES
 from ..spec.settings import PaperSettings
