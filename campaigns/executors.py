@@ -10,6 +10,7 @@ chunk is computed with the same kernels, to the last bit, whichever pool runs it
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import signal
 import socket
@@ -106,6 +107,20 @@ def _start_worker() -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _start_forkserver_deaf_to_ctrl_c() -> None:
+    """Start the forkserver with SIGINT blocked; its first preload ignores it, then unblocks it.
+
+    The forkserver ignores SIGINT only once its preload is imported, and a Ctrl-C during that
+    import printed its traceback. A blocked signal stays blocked across ``exec``. This process
+    only blocks it meanwhile (never ignores it), so a press here is delivered when the block ends.
+    """
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
 class ProcessExecutor(Executor):
     """Local worker processes (:class:`concurrent.futures.ProcessPoolExecutor`).
 
@@ -125,7 +140,8 @@ class ProcessExecutor(Executor):
             raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
         self.workers = workers
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["campaigns.kinds.scenarios"])
+        ctx.set_forkserver_preload(["campaigns._quiet_forkserver", "campaigns.kinds.scenarios"])
+        _start_forkserver_deaf_to_ctrl_c()
         self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker)
 
     def map_unordered(self, fn, tasks):

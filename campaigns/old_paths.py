@@ -41,6 +41,7 @@ OLD_PATHS = {
     "campaigns._fs": "campaigns.store._fs",
     "campaigns._lock": "campaigns.store._lock",
     "campaigns.outputs": "campaigns.store.outputs",
+    "campaigns.interrupts": "campaigns.store.interrupts",
 }
 """Old module path → the module it now is (removed in the release after next)."""
 
