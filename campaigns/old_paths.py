@@ -15,7 +15,7 @@ import warnings
 __all__ = ["OLD_PATHS", "install"]
 
 OLD_PATHS = {
-    "campaigns._values": "campaigns.spec._values",
+    "campaigns.values": "campaigns.spec.values",
     "campaigns.campaign_spec": "campaigns.spec.campaign_spec",
     "campaigns.controller_spec": "campaigns.spec.controller_spec",
     "campaigns.grid": "campaigns.spec.grid",

@@ -15,7 +15,7 @@ from .kinds.costs import (BASE_BYTES, BYTES_PER_ROW, SECONDS_PER_ROW, SECONDS_PE
                           WORST_CASE_BASE_BYTES, WORST_CASE_BASE_SECONDS, WORST_CASE_BYTES_PER_PERIOD,
                           WORST_CASE_BYTES_PER_SAMPLE, WORST_CASE_SECONDS_PER_PERIOD_SAMPLE, SizeEstimate, item_seconds,
                           paper_estimate, paper_table_seconds, sweep_estimate, worst_case_bytes, worst_case_seconds)
-from .spec._values import SpecError, format_bytes
+from .spec.values import SpecError, format_bytes
 from .spec.campaign_spec import CampaignSpec
 
 __all__ = [

@@ -11,29 +11,23 @@ from __future__ import annotations
 
 import hashlib
 import os
-import re
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 from jinja2 import Environment, FileSystemLoader, StrictUndefined
-from markupsafe import Markup
 
 from . import figures, stress, tables, tidy
 from ._paths import safe_child, safe_name
 from .campaign import CampaignData, load_campaign, natural_key
 from .headline import build_headline
-from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon, worst_disturbances
+from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon
+from .sections import (Block, Progress, Section, SectionBuilder, draw_figures, make_section, register_section,
+                       registered_sections, text_block)
 from .units import metric_unit
 
 __all__ = ["render_report", "build_sections", "Section", "Block", "Progress", "REPORT_NAME", "PAPER_TABLES"]
-
-#: Progress callback ``progress(done, total)``: figures drawn and to draw, the protocol of
-#: :func:`campaigns.runner.run_campaign`'s ``progress`` (a figure is the unit: one costs 0.1–1 s).
-Progress = Callable[[int, int], None]
 
 #: File name of the report inside the campaign folder.
 REPORT_NAME = "report.html"
@@ -48,93 +42,6 @@ PAPER_TABLES: dict[str, tuple[str, str]] = {
 }
 
 _TEMPLATES = Path(__file__).with_name("templates")
-
-
-@dataclass(frozen=True, slots=True)
-class Block:
-    """One piece of a section: ``kind`` is ``table``, ``figure`` or ``text``.
-
-    Attributes
-    ----------
-    kind : str
-        Which template macro renders it.
-    value : Any
-        A :class:`~reports.tables.Table`, SVG :class:`~markupsafe.Markup`
-        or text.
-    caption : str
-        Figure caption (figures only).
-    """
-
-    kind: str
-    value: Any
-    caption: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Section:
-    """A report section with an anchor id, a title and its blocks."""
-
-    id: str
-    title: str
-    blocks: tuple[Block, ...]
-    collapsed: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class _PendingFigure:
-    """A figure planned while the sections are built and drawn after them, so that progress
-    knows how many there are."""
-
-    plot: Callable[..., str | None]
-    args: tuple
-    kwargs: dict[str, Any]
-
-    def draw(self) -> str | None:
-        return self.plot(*self.args, **self.kwargs)
-
-
-@dataclass(slots=True)
-class _Builder:
-    """Mutable state while sections are built: figure ids, used traces, disturbances by worst case."""
-
-    data: CampaignData
-    max_rows: int
-    worst_scenarios: int
-    used: set[str] = field(default_factory=set)
-    count: int = 0
-    _disturbances: dict | None = None
-
-    def figure(self, plot: Callable[..., str | None], *args: Any, caption: str, **kwargs: Any) -> Block:
-        """Plan ``plot(*args, key, **kwargs)`` with a fresh key; :func:`build_sections` draws it
-        and leaves the block out if it drew nothing."""
-        self.count += 1
-        return Block("figure", _PendingFigure(plot, (*args, f"fig{self.count}"), kwargs), caption)
-
-    def disturbance(self, test: str, controller: str, wset: str) -> tuple[list[float], dict[str, list[float]]] | None:
-        """One worst case's disturbance, see :func:`reports.robustness.worst_disturbances` (grouped once)."""
-        if self._disturbances is None:
-            self._disturbances = worst_disturbances(self.data.trajectories)
-        return self._disturbances.get((str(test), str(controller), str(wset)))
-
-    def traces(self, pattern: str) -> Iterator[tuple[str, str, pd.DataFrame]]:
-        """Traces whose stem fully matches ``pattern``, marked as used.
-
-        Yields ``(stem, group, frame)`` where ``group`` is the pattern's
-        first group (e.g. the case letter), or ``""``.
-        """
-        for stem, frame in self.data.traces.items():
-            if (match := re.fullmatch(pattern, stem)) is not None:
-                self.used.add(stem)
-                yield stem, match.group(1) or "", frame
-
-
-def _text(text: str) -> Block:
-    return Block("text", text)
-
-
-def _section(sid: str, title: str, blocks: list[Block | None], collapsed: bool = False) -> Section | None:
-    kept = tuple(b for b in blocks if b is not None)
-    return Section(sid, title, kept, collapsed) if kept else None
 
 
 def _duration(manifest: dict[str, Any]) -> str | None:
@@ -154,7 +61,7 @@ def _file_rows(data: CampaignData) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["file", "bytes", "sha256"])
 
 
-def _provenance(b: _Builder) -> Section | None:
+def _provenance(b: SectionBuilder) -> Section | None:
     m = b.data.manifest
     run = {k: m[k] for k in ("campaign", "description", "spec_hash", "seed", "started", "finished") if k in m}
     if (dur := _duration(m)) is not None:
@@ -164,10 +71,10 @@ def _provenance(b: _Builder) -> Section | None:
         if isinstance(m.get(key), dict) and m[key]:
             blocks.append(Block("table", tables.mapping_table(m[key], caption)))
     blocks.append(Block("table", tables.frame_table(_file_rows(b.data), "Input files (sha256 prefix)")))
-    return _section("provenance", "Provenance", blocks)
+    return make_section("provenance", "Provenance", blocks)
 
 
-def _paper_rows(b: _Builder, key: str) -> pd.DataFrame | None:
+def _paper_rows(b: SectionBuilder, key: str) -> pd.DataFrame | None:
     paper = b.data.paper
     if paper is None:
         return None
@@ -202,44 +109,44 @@ def _comparison_blocks(rows: pd.DataFrame | None, title: str, key: str = "") -> 
     return blocks
 
 
-def _paper_summary(b: _Builder) -> Section | None:
+def _paper_summary(b: SectionBuilder) -> Section | None:
     paper = b.data.paper
     if paper is None or paper.empty:
         return None
     keys = sorted(dict.fromkeys(paper["table"]), key=lambda t: (t not in PAPER_TABLES, natural_key(t)))
     names = {k: PAPER_TABLES.get(k, ("", f"Table {k}"))[1] for k in keys}
-    intro = _text(
+    intro = text_block(
         "Every printed number of the paper beside its reproduction. Rows marked mismatch are "
         "kept and shown with their reason; unavailable means the paper's setting is unknown."
     )
     summary = Block("table", tables.verdict_summary_table(paper, names))
-    return _section("paper-summary", "Paper vs. reproduction", [intro, summary])
+    return make_section("paper-summary", "Paper vs. reproduction", [intro, summary])
 
 
-def _table1(b: _Builder) -> Section | None:
+def _table1(b: SectionBuilder) -> Section | None:
     sid, title = PAPER_TABLES["1"]
     blocks = _comparison_blocks(_paper_rows(b, "1"), "Table 1", "1")
     if b.data.bode is not None:
         blocks.append(b.figure(figures.qfilter_bode_svg, b.data.bode,
                                caption="Bode diagram of Q(s) for the λ of Table 1; dotted line at 0.1 rad/s."))
-    return _section(sid, title, blocks)
+    return make_section(sid, title, blocks)
 
 
-def _table2(b: _Builder) -> Section | None:
+def _table2(b: SectionBuilder) -> Section | None:
     sid, title = PAPER_TABLES["2"]
     blocks = _comparison_blocks(_paper_rows(b, "2"), "Table 2", "2")
     for _stem, case, frame in b.traces(r"table2_(.+)"):
         caption = f"Terminal-voltage response to a unit step in V_ref, case {case}."
         blocks.append(b.figure(figures.avr_step_svg, frame, f"AVR step response, case {case}", caption=caption))
-    return _section(sid, title, blocks)
+    return make_section(sid, title, blocks)
 
 
-def _horizon(b: _Builder) -> tuple[float | None, float | None]:
+def _horizon(b: SectionBuilder) -> tuple[float | None, float | None]:
     params = b.data.manifest.get("parameters")
     return set_horizon(params) if isinstance(params, dict) else (None, None)
 
 
-def _table3(b: _Builder) -> Section | None:
+def _table3(b: SectionBuilder) -> Section | None:
     sid, title = PAPER_TABLES["3"]
     blocks: list[Block | None] = []
     if (step := tables.table3_step_table(b.data.paper)) is not None:
@@ -247,7 +154,7 @@ def _table3(b: _Builder) -> Section | None:
     wc = b.data.worstcase
     wc_tables = tables.worstcase_tables(wc, _horizon(b))
     if wc_tables:
-        blocks.append(_text("The same tests inside the paper's own uncertainty sets (defined in the headline): "
+        blocks.append(text_block("The same tests inside the paper's own uncertainty sets (defined in the headline): "
                             "one table per loop, the exact worst case per set beside the step."))
     blocks += [Block("table", t) for t in wc_tables]
     rows = _paper_rows(b, "3")
@@ -261,10 +168,10 @@ def _table3(b: _Builder) -> Section | None:
                        "inside each disturbance set (log scale; a black tick is a certified bound above the "
                        "attained value).")
             blocks.append(b.figure(figures.worstcase_bars_svg, wc, controller, caption=caption))
-    return _section(sid, title, blocks)
+    return make_section(sid, title, blocks)
 
 
-def _table4(b: _Builder) -> Section | None:
+def _table4(b: SectionBuilder) -> Section | None:
     sid, title = PAPER_TABLES["4"]
     blocks = _comparison_blocks(_paper_rows(b, "4"), "Table 4", "4")
     for _stem, case, frame in b.traces(r"table4_(.+)"):
@@ -272,26 +179,26 @@ def _table4(b: _Builder) -> Section | None:
                                caption=f"Frequency deviation, integral vs. DOBC, case {case}."))
         blocks.append(b.figure(figures.disturbance_estimate_svg, frame, f"Disturbance estimate, case {case}",
                                caption=f"Actual vs. estimated disturbance, case {case}."))
-    return _section(sid, title, blocks)
+    return make_section(sid, title, blocks)
 
 
-def _hardware(b: _Builder) -> Section | None:
+def _hardware(b: SectionBuilder) -> Section | None:
     sid, title = PAPER_TABLES["hw"]
     blocks = _comparison_blocks(_paper_rows(b, "hw"), "Laboratory", "hw")
     for stem, _rest, frame in b.traces(r"lab(?:_(.+))?"):
         blocks.append(b.figure(figures.traces_svg, frame, f"Laboratory plant ({stem})",
                                caption=f"Laboratory plant simulation ({stem})."))
-    return _section(sid, title, blocks)
+    return make_section(sid, title, blocks)
 
 
-def _other_paper_tables(b: _Builder) -> Section | None:
+def _other_paper_tables(b: SectionBuilder) -> Section | None:
     paper = b.data.paper
     if paper is None:
         return None
     blocks: list[Block | None] = []
     for key in sorted(set(paper["table"]).difference(PAPER_TABLES), key=natural_key):
         blocks += _comparison_blocks(_paper_rows(b, key), f"Table {key}", key)
-    return _section("paper-other", "Other paper comparisons", blocks)
+    return make_section("paper-other", "Other paper comparisons", blocks)
 
 
 def _panel_item(rec: dict, at_end: bool) -> str:
@@ -328,7 +235,7 @@ def _certificate_summary(records: list[dict]) -> str:
     return "; ".join(parts)
 
 
-def _worstcase_panels(b: _Builder, controller: str, wset: str) -> tuple[list[dict], list[str]]:
+def _worstcase_panels(b: SectionBuilder, controller: str, wset: str) -> tuple[list[dict], list[str]]:
     """Panels of one loop and set, and one caption item per test."""
     wc = b.data.worstcase
     horizon, tau = _horizon(b)
@@ -354,7 +261,7 @@ def _worstcase_panels(b: _Builder, controller: str, wset: str) -> tuple[list[dic
     return panels, items
 
 
-def _worstcase_traces(b: _Builder) -> Section | None:
+def _worstcase_traces(b: SectionBuilder) -> Section | None:
     wc = b.data.worstcase
     if wc is None or wc.empty:
         return None
@@ -392,21 +299,21 @@ def _worstcase_traces(b: _Builder) -> Section | None:
                                        caption=f"{controller}, {wset} set, {rec['test']}: worst-case disturbance "
                                                f"and Δf(t); {_panel_item(rec, p['at_end'])}, {certificate(rec)}."))
     if partial:
-        blocks.insert(0, _text("Δf(t) is drawn in full for the tests whose trace the campaign wrote "
+        blocks.insert(0, text_block("Δf(t) is drawn in full for the tests whose trace the campaign wrote "
                                "(traces/worstcase_<test>_<loop>_<set>.csv); for the others only the worst-case "
                                "disturbance (worstcase_trajectories.csv) is recorded."))
-    return _section("worstcase-trajectories", "Worst-case trajectories of every test", blocks)
+    return make_section("worstcase-trajectories", "Worst-case trajectories of every test", blocks)
 
 
-def _results_summary(b: _Builder) -> Section | None:
+def _results_summary(b: SectionBuilder) -> Section | None:
     if b.data.paper is not None or b.data.results.empty or _is_stress(b):
         return None
     summaries = tables.controller_summary_tables(b.data.results, b.max_rows)
     blocks: list[Block | None] = [Block("table", t) for t in summaries]
-    return _section("summary", "Results per controller", blocks)
+    return make_section("summary", "Results per controller", blocks)
 
 
-def _worst_scenarios(b: _Builder) -> Section | None:
+def _worst_scenarios(b: SectionBuilder) -> Section | None:
     """Traces of the worst scenarios, looked up by their sanitised names."""
     res = b.data.results
     if b.data.paper is not None or "df_max" not in res or res.empty:
@@ -426,14 +333,14 @@ def _worst_scenarios(b: _Builder) -> Section | None:
         caption = (f"Scenario {rec['scenario']} (case {rec['case']}): peak |Δf| "
                    f"{tables.format_value(rec['_peak'])} Hz with {rec['controller']}.")
         blocks.append(b.figure(figures.traces_svg, frame, f"Scenario {rec['scenario']}", caption=caption))
-    return _section("worst-scenarios", "Worst scenarios", blocks)
+    return make_section("worst-scenarios", "Worst scenarios", blocks)
 
 
-def _grid(b: _Builder) -> list[str]:
+def _grid(b: SectionBuilder) -> list[str]:
     return stress.grid_columns(b.data.manifest, b.data.results)
 
 
-def _is_stress(b: _Builder) -> bool:
+def _is_stress(b: SectionBuilder) -> bool:
     return bool(_grid(b)) and "df_max" in b.data.results
 
 
@@ -441,14 +348,14 @@ def _grid_labels(grid: list[str]) -> dict[str, str]:
     return {c: stress.grid_label(c) for c in grid}
 
 
-def _stress_summary(b: _Builder) -> Section | None:
+def _stress_summary(b: SectionBuilder) -> Section | None:
     if not _is_stress(b):
         return None
     res, grid = b.data.results, _grid(b)
     counts = stress.row_counts(res)
     stable = stress.stable_rows(res)
     cols = grid + [c for c in ("df_max", "bound", "margin", "method", "status", "spectral_radius") if c in res]
-    blocks: list[Block | None] = [_text(f"results.csv holds {counts.sentence()} Stable rows, worst first; "
+    blocks: list[Block | None] = [text_block(f"results.csv holds {counts.sentence()} Stable rows, worst first; "
                                         "the unstable rows are listed in their own table below.")]
     for controller in dict.fromkeys(res["controller"]):
         mine = stable[stable["controller"] == controller]
@@ -461,7 +368,7 @@ def _stress_summary(b: _Builder) -> Section | None:
         blocks.append(Block("table", tables.Table(table.caption, header, table.rows, note=table.note)))
     if (unstable := stress.unstable_table(res, grid)) is not None:
         blocks.append(Block("table", unstable))
-    return _section("summary", "Results per controller", blocks)
+    return make_section("summary", "Results per controller", blocks)
 
 
 def _column_label(column: str) -> str:
@@ -469,7 +376,7 @@ def _column_label(column: str) -> str:
     return f"{column} [{unit}]" if unit else column
 
 
-def _stress_heatmap(b: _Builder) -> Section | None:
+def _stress_heatmap(b: SectionBuilder) -> Section | None:
     if not _is_stress(b):
         return None
     grid = _grid(b)
@@ -486,57 +393,51 @@ def _stress_heatmap(b: _Builder) -> Section | None:
                + over + " Grey hatched cells: unstable loop, no finite worst case.")
     fig = b.figure(figures.worstcase_heatmap_svg, b.data.results, x, y, panel, _grid_labels(grid),
                    caption=caption, limit=limit)
-    return _section("heatmap", "Worst case over the grid", [fig])
+    return make_section("heatmap", "Worst case over the grid", [fig])
 
 
-def _margins(b: _Builder) -> Section | None:
+def _margins(b: SectionBuilder) -> Section | None:
     res = b.data.results
     if _is_stress(b) and "margin" in res:
         grid = _grid(b)
         blocks: list[Block | None] = [
-            _text("Margin k*: the largest scale of the set's deviations (ζ → 1 ± k·|ζ − 1|) for which the worst "
+            text_block("Margin k*: the largest scale of the set's deviations (ζ → 1 ± k·|ζ − 1|) for which the worst "
                   "|Δf| stays within the limit; k* < 1 means the set as given already exceeds it."),
             b.figure(figures.margin_points_svg, res, grid, _grid_labels(grid),
                      caption="Margin of every stable grid point against each grid parameter (unstable rows have "
                              "none and are listed in the unstable table)."),
         ]
-        return _section("margins", "Stress margins", blocks)
+        return make_section("margins", "Stress margins", blocks)
     margins = b.data.margins
     if margins is None or margins.empty:
         return None
     blocks = [
-        _text("Margin: the largest scale of the disturbance budget that keeps |Δf| within the limit."),
+        text_block("Margin: the largest scale of the disturbance budget that keeps |Δf| within the limit."),
         Block("table", tables.frame_table(margins, "Margins", max_rows=b.max_rows,
                                           units={c: metric_unit(c) for c in margins.columns})),
     ]
-    return _section("margins", "Stress margins", blocks)
+    return make_section("margins", "Stress margins", blocks)
 
 
-def _tune(b: _Builder) -> Section | None:
-    from .tune import tune_section  # builds on the blocks above
-
-    return tune_section(b)
-
-
-def _benchmarks(b: _Builder) -> Section | None:
+def _benchmarks(b: SectionBuilder) -> Section | None:
     bench = b.data.benchmarks
     if bench is None or bench.empty:
         return None
-    return _section("benchmarks", "Benchmarks", [Block("table", tables.benchmarks_table(bench))])
+    return make_section("benchmarks", "Benchmarks", [Block("table", tables.benchmarks_table(bench))])
 
 
-def _other_traces(b: _Builder, limit: int = 6) -> Section | None:
+def _other_traces(b: SectionBuilder, limit: int = 6) -> Section | None:
     rest = [stem for stem in b.data.traces if stem not in b.used]
     blocks: list[Block | None] = []
     for stem in rest[:limit]:
         frame = b.data.traces[stem]
         blocks.append(b.figure(figures.traces_svg, frame, stem, caption=f"Trace {stem}."))
     if len(rest) > limit:
-        blocks.append(_text(f"{len(rest) - limit} more trace files are in traces/ and not shown."))
-    return _section("other-traces", "Other traces", blocks)
+        blocks.append(text_block(f"{len(rest) - limit} more trace files are in traces/ and not shown."))
+    return make_section("other-traces", "Other traces", blocks)
 
 
-def _all_results(b: _Builder) -> Section | None:
+def _all_results(b: SectionBuilder) -> Section | None:
     res = b.data.results
     if b.data.paper is None or res.empty:
         return None
@@ -553,7 +454,7 @@ def _all_results(b: _Builder) -> Section | None:
         header = (tuple(tables.Cell(f"{c} [{units[c]}]" if units.get(c) else c) for c in columns),)
         css = "wide" if len(columns) > 12 else ""
         blocks.append(Block("table", tables.Table(table.caption, header, table.rows, css=css, note=table.note)))
-    return _section("all-results", "All results", blocks, collapsed=True)
+    return make_section("all-results", "All results", blocks, collapsed=True)
 
 
 def _single_units(manifest: dict) -> dict[str, str] | None:
@@ -561,31 +462,6 @@ def _single_units(manifest: dict) -> dict[str, str] | None:
     such as ``Hz²·s (table4) | p.u.²·s (table2)`` is left to :mod:`reports.units`)."""
     units = manifest.get("units")
     return {k: v for k, v in units.items() if " | " not in str(v)} if isinstance(units, dict) else None
-
-
-def _draw_figures(sections: list[Section], progress: Progress | None) -> list[Section]:
-    """Draw every planned figure in report order, calling ``progress`` after each; blocks that drew
-    nothing are left out, and so are sections left without a block."""
-    total = sum(isinstance(block.value, _PendingFigure) for s in sections for block in s.blocks)
-    done = 0
-    if progress is not None:
-        progress(done, total)
-    out = []
-    for section in sections:
-        blocks = []
-        for block in section.blocks:
-            if isinstance(block.value, _PendingFigure):
-                svg = block.value.draw()
-                done += 1
-                if progress is not None:
-                    progress(done, total)
-                if svg is None:
-                    continue
-                block = Block("figure", Markup(svg), block.caption)
-            blocks.append(block)
-        if blocks:
-            out.append(Section(section.id, section.title, tuple(blocks), section.collapsed))
-    return out
 
 
 def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: int = 5,
@@ -609,11 +485,9 @@ def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: i
     list of Section
         In report order; sections without data are left out.
     """
-    b = _Builder(data, max_rows, worst_scenarios)
-    makers = (_paper_summary, _table1, _table2, _table3, _table4, _hardware, _other_paper_tables,
-              _worstcase_traces, _results_summary, _stress_summary, _stress_heatmap, _margins,
-              _worst_scenarios, _tune, _benchmarks, _other_traces, _all_results, _provenance)
-    return _draw_figures([s for s in (make(b) for make in makers) if s is not None], progress)
+    b = SectionBuilder(data, max_rows, worst_scenarios)
+    made = (r.make(b) for r in registered_sections())
+    return draw_figures([s for s in made if s is not None], progress)
 
 
 def _environment() -> Environment:
@@ -677,3 +551,14 @@ def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5,
         tmp.unlink(missing_ok=True)
         raise
     return out
+
+
+# The sections this module makes, at positions 10, 20, ...; a kind's section module registers
+# its own between them (reports.tune: 135, after the worst scenarios).
+for _position, (_name, _make) in enumerate({
+        "paper-summary": _paper_summary, "table1": _table1, "table2": _table2, "table3": _table3, "table4": _table4,
+        "hardware": _hardware, "paper-other": _other_paper_tables, "worstcase-trajectories": _worstcase_traces,
+        "summary": _results_summary, "stress-summary": _stress_summary, "heatmap": _stress_heatmap,
+        "margins": _margins, "worst-scenarios": _worst_scenarios, "benchmarks": _benchmarks,
+        "other-traces": _other_traces, "all-results": _all_results, "provenance": _provenance}.items(), start=1):
+    register_section(_name, _make, 10 * _position)

@@ -19,14 +19,14 @@ from matplotlib.figure import Figure
 from . import tables
 from ._paths import safe_child
 from .figures import RC_PARAMS, figure_to_svg
-from .html import Block, Section, _Builder, _section, _text
+from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 
 __all__ = ["landscape_svg", "tune_section"]
 
 _TOP_POINTS = 10
 
 
-def _read(b: _Builder, name: str) -> pd.DataFrame | None:
+def _read(b: SectionBuilder, name: str) -> pd.DataFrame | None:
     path = safe_child(b.data.folder, name)
     return pd.read_csv(path, dtype={"origin": "string", "point": "string", "where": "string"}) if path.is_file() else None
 
@@ -117,7 +117,7 @@ def _summary_text(summary: dict, points: pd.DataFrame) -> str:
     return text
 
 
-def tune_section(b: _Builder) -> Section | None:
+def tune_section(b: SectionBuilder) -> Section | None:
     """The tune section: summary, landscape heat map, best beside the reference, top points."""
     points = _read(b, "tune.csv")
     if points is None or points.empty:
@@ -125,7 +125,7 @@ def tune_section(b: _Builder) -> Section | None:
     path = safe_child(b.data.folder, "tune.json")
     summary = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
     params = summary.get("parameters") or [c for c in points.columns if c.count(".") >= 1][:2]
-    blocks: list[Block | None] = [_text(_summary_text(summary, points))]
+    blocks: list[Block | None] = [text_block(_summary_text(summary, points))]
     if len(params) >= 2:
         blocks.append(b.figure(landscape_svg, points, params[0], params[1], summary.get("objective", "peak"),
                                (summary.get("reference") or {}).get("point", ""), caption="Certified worst case of every feasible point (log colour scale); grey: "
@@ -137,4 +137,7 @@ def tune_section(b: _Builder) -> Section | None:
     cols = ["eval", "origin", *params, "worst", "bound", "margin", "spectral_radius"]
     blocks.append(Block("table", tables.frame_table(top, f"The {len(top)} best feasible points",
                                                     columns=[c for c in cols if c in top.columns])))
-    return _section("tune", "Robust tuning", blocks)
+    return make_section("tune", "Robust tuning", blocks)
+
+
+register_section("tune", tune_section, 135)  # after the worst scenarios (130), before the benchmarks

@@ -10,7 +10,7 @@ import pytest
 from campaigns import cli
 from campaigns.kinds.scenarios import worst_case_set
 from campaigns.spec.sources import InputWorstCase, WorstCaseSource
-from campaigns.spec._values import SpecError
+from campaigns.spec.values import SpecError
 from controllers import lfc_dobc, lfc_loop
 from plants import APPENDIX_A_LFC
 from reports.units import metric_unit

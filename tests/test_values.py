@@ -14,7 +14,7 @@ import re
 import pytest
 
 from campaigns import cli
-from campaigns.spec._values import MAX_MAGNITUDE, MIN_MAGNITUDE, SpecError, number
+from campaigns.spec.values import MAX_MAGNITUDE, MIN_MAGNITUDE, SpecError, number
 from campaigns.spec.spec_files import resolve_spec
 from campaigns.spec.toml_io import spec_to_dict, to_toml
 

@@ -36,6 +36,7 @@ from worstcase.sets import JOINT_GROUP, InequalityForm, InfeasibleSetError, Join
 
 __all__ = [
     "SOLVER_OPTIONS",
+    "box_budget_max",
     "LinearMaximizer",
     "LinearWorstCase",
     "SolverError",
@@ -328,7 +329,7 @@ def maximize_lp(joint: JointSet, c: Sequence[np.ndarray] | np.ndarray) -> Linear
 # --------------------------------------------------------------------------- closed form
 
 
-def _box_budget_max(
+def box_budget_max(
     c: np.ndarray, lo: np.ndarray, hi: np.ndarray, L: float, U: float, name: str = "channel"
 ) -> tuple[np.ndarray, float, float]:
     """Maximise ``c . x`` s.t. ``lo <= x <= hi``, ``L <= sum x <= U`` (fractional knapsack).
@@ -376,7 +377,7 @@ def maximize_closed_form(joint: JointSet, c: Sequence[np.ndarray] | np.ndarray) 
     """Exact maximum of ``c . x`` when every channel has only box and budget constraints.
 
     The channels are then independent; each is a fractional knapsack (see
-    :func:`_box_budget_max`), solved in ``O(n log n)``. The bound is built from the KKT
+    :func:`box_budget_max`), solved in ``O(n log n)``. The bound is built from the KKT
     multiplier of the budget by the same weak-duality formula as the LP, so it equals the
     value up to rounding and is then widened by a floating-point error bound.
 
@@ -423,7 +424,7 @@ def maximize_closed_form(joint: JointSet, c: Sequence[np.ndarray] | np.ndarray) 
         ci = cvec[i * n : (i + 1) * n]
         lo, hi = ch.deviation_bounds()
         L, U = ch.deviation_sum_bounds()
-        x, mu_l, mu_u = _box_budget_max(ci, lo, hi, L, U, ch.name)
+        x, mu_l, mu_u = box_budget_max(ci, lo, hi, L, U, ch.name)
         xs.append(x)
         # Weak duality with multipliers mu_l (sum x >= L) and mu_u (sum x <= U):
         # c.x <= mu_u U - mu_l L + sum max(r lo, r hi),  r = c - mu_u + mu_l.

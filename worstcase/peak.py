@@ -34,7 +34,7 @@ from controllers import ClosedLoop, PiecewiseConstant, simulate
 
 from ._lagrange import PhaseLagrangian, channel_bounds, tv_lagrangian_applies
 from .families import IncrementStats
-from .linear import LinearMaximizer, _box_budget_max, maximize_closed_form
+from .linear import LinearMaximizer, box_budget_max, maximize_closed_form
 from .objectives import Objective, objective, peak_type_names
 from .response import PulseResponse, pulse_response, to_inputs
 from .sets import JointSet, PeriodGrid
@@ -443,7 +443,7 @@ def _budget_lagrangian(joint: JointSet, rows: np.ndarray, best_row: np.ndarray) 
     for ch, r, c in zip(joint.channels, _split_rows(joint, rows), _split_rows(joint, best_row[None, :])):
         lo, hi = ch.deviation_bounds()
         L, U = ch.deviation_sum_bounds()
-        _, mu_l, mu_u = _box_budget_max(c[0], lo, hi, L, U, ch.name)
+        _, mu_l, mu_u = box_budget_max(c[0], lo, hi, L, U, ch.name)
         shifted = r - (mu_u - mu_l)
         total += np.sum(np.maximum(shifted * lo, shifted * hi), axis=1)
         total += (mu_u * U if mu_u > 0 else 0.0) - (mu_l * L if mu_l > 0 else 0.0)

@@ -67,6 +67,8 @@ from .linear import LinearMaximizer, maximize_closed_form
 from .sets import BudgetSet, JointSet, PeriodGrid
 
 __all__ = [
+    "argument_error",
+    "check_choice",
     "CONTROLLER_KINDS",
     "GRID_TAUS",
     "LFC_RANGES",
@@ -113,20 +115,22 @@ CONTROLLER_KINDS: tuple[str, ...] = ("integral", "dobc")
 # --------------------------------------------------------------------------- argument checks
 
 
-def _fail(owner: str, message: str) -> InvalidArgument:
+def argument_error(owner: str, message: str) -> InvalidArgument:
+    """The error a strategy factory raises for a bad argument: ``OWNER: message`` (hypothesis' InvalidArgument)."""
     return InvalidArgument(f"{owner}: {message}")
 
 
-def _check_choice(owner: str, key: str, value: object, options: Sequence[str]) -> None:
+def check_choice(owner: str, key: str, value: object, options: Sequence[str]) -> None:
+    """Refuse ``value`` unless it is one of ``options``, naming the closest one (:func:`argument_error`)."""
     if value not in options:
         close = difflib.get_close_matches(str(value), options, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else f"; valid: {', '.join(options)}"
-        raise _fail(owner, f"{key}={value!r} is not valid{hint}")
+        raise argument_error(owner, f"{key}={value!r} is not valid{hint}")
 
 
 def _check_flag(owner: str, key: str, value: object) -> None:
     if value is not None and not isinstance(value, bool):
-        raise _fail(owner, f"{key}={value!r} must be True, False or None (hypothesis chooses)")
+        raise argument_error(owner, f"{key}={value!r} must be True, False or None (hypothesis chooses)")
 
 
 def _on_dt(value: float, dt: float) -> bool:
@@ -140,15 +144,15 @@ def _float_range(owner: str, key: str, value: object, lo_limit: float = 0.0) -> 
         return value
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not (math.isfinite(value) and value > lo_limit):
-            raise _fail(owner, f"{key}={value!r} must be a finite number > {lo_limit:g}")
+            raise argument_error(owner, f"{key}={value!r} must be a finite number > {lo_limit:g}")
         return st.just(float(value))
     if isinstance(value, tuple) and len(value) == 2 and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         lo, hi = map(float, value)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo_limit < lo <= hi):
-            raise _fail(owner, f"{key}={value!r} must be (lo, hi) with {lo_limit:g} < lo <= hi, finite")
+            raise argument_error(owner, f"{key}={value!r} must be (lo, hi) with {lo_limit:g} < lo <= hi, finite")
         return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
-    raise _fail(owner, f"{key}={value!r} must be a number, a (lo, hi) tuple or a strategy")
+    raise argument_error(owner, f"{key}={value!r} must be a number, a (lo, hi) tuple or a strategy")
 
 
 def _flag(value: bool | None) -> SearchStrategy[bool]:
@@ -184,22 +188,22 @@ def period_grids(*, taus: Sequence[float] = GRID_TAUS, max_horizon: float = 5.0,
     """
     owner = "period_grids"
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise _fail(owner, f"dt={dt!r} must be a finite number > 0 [s]")
+        raise argument_error(owner, f"dt={dt!r} must be a finite number > 0 [s]")
     if not (isinstance(min_periods, int) and min_periods >= 1):
-        raise _fail(owner, f"min_periods={min_periods!r} must be an integer >= 1")
+        raise argument_error(owner, f"min_periods={min_periods!r} must be an integer >= 1")
     if max_periods is not None and not (isinstance(max_periods, int) and max_periods >= min_periods):
-        raise _fail(owner, f"max_periods={max_periods!r} must be an integer >= min_periods={min_periods!r}")
+        raise argument_error(owner, f"max_periods={max_periods!r} must be an integer >= min_periods={min_periods!r}")
     if not (math.isfinite(max_t0) and max_t0 >= 0):
-        raise _fail(owner, f"max_t0={max_t0!r} must be a finite number >= 0 [s]")
+        raise argument_error(owner, f"max_t0={max_t0!r} must be a finite number >= 0 [s]")
     options = []
     for tau in taus:
         if not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0 and _on_dt(tau, dt)):
-            raise _fail(owner, f"taus contains tau={tau!r}, which is not a positive multiple of dt={dt!r}")
+            raise argument_error(owner, f"taus contains tau={tau!r}, which is not a positive multiple of dt={dt!r}")
         max_lead = min(math.floor(max_t0 / tau + 1e-9), math.floor(max_horizon / tau + 1e-9) - min_periods)
         if max_lead >= 0:
             options.append((float(tau), max_lead))
     if not options:
-        raise _fail(owner, f"no tau in taus={tuple(taus)!r} fits min_periods={min_periods!r} periods "
+        raise argument_error(owner, f"no tau in taus={tuple(taus)!r} fits min_periods={min_periods!r} periods "
                            f"within max_horizon={max_horizon!r}")
 
     @st.composite
@@ -237,10 +241,10 @@ def budgets(*, side: str = "both", max_deviation: float = 0.5,
         Shrinks towards ``(1, 1)`` (a fixed total: the sum of P equals the forecast's).
     """
     owner = "budgets"
-    _check_choice(owner, "side", side, _SIDES)
+    check_choice(owner, "side", side, _SIDES)
     limit = 1.0 if side != "upper" else math.inf
     if not (isinstance(max_deviation, (int, float)) and 0 <= max_deviation <= limit):
-        raise _fail(owner, f"max_deviation={max_deviation!r} must be in [0, {limit:g}] for side={side!r}")
+        raise argument_error(owner, f"max_deviation={max_deviation!r} must be in [0, {limit:g}] for side={side!r}")
     dev = st.floats(0.0, float(max_deviation), allow_nan=False)
     lower = dev if side != "upper" else st.just(0.0)
     upper = dev if side != "lower" else st.just(0.0)
@@ -293,9 +297,9 @@ def budget_sets(name: str, grid: PeriodGrid, *, forecast: float | tuple[float, f
     """
     owner = "budget_sets"
     if not isinstance(grid, PeriodGrid):
-        raise _fail(owner, f"grid={grid!r} must be a PeriodGrid")
+        raise argument_error(owner, f"grid={grid!r} must be a PeriodGrid")
     if box is not None:
-        _check_choice(owner, "box", box, _BOXES)
+        check_choice(owner, "box", box, _BOXES)
     for key, value in (("budget", budget), ("ramp", ramp), ("total_variation", total_variation)):
         _check_flag(owner, key, value)
     forecasts = _float_range(owner, "forecast", forecast)
@@ -364,11 +368,11 @@ def joint_sets(grid: PeriodGrid | None = None, *, channels: Sequence[str] = ("dP
     owner = "joint_sets"
     channels = tuple(channels)
     if not channels or len(set(channels)) != len(channels) or not all(isinstance(c, str) and c for c in channels):
-        raise _fail(owner, f"channels={channels!r} must be distinct non-empty names")
+        raise argument_error(owner, f"channels={channels!r} must be distinct non-empty names")
     sides = dict(sides or {})
     for key, value in sides.items():
-        _check_choice(owner, f"sides[{key!r}]", value, _SIDES)
-        _check_choice(owner, "sides key", key, channels)
+        check_choice(owner, f"sides[{key!r}]", value, _SIDES)
+        check_choice(owner, "sides key", key, channels)
     _check_flag(owner, "coupling", coupling)
     grids = st.just(grid) if grid is not None else period_grids(dt=dt, max_horizon=max_horizon)
 
@@ -557,17 +561,17 @@ def trajectories(joint: JointSet, kinds: Sequence[str] = TRAJECTORY_KINDS,
     """
     owner = "trajectories"
     if not isinstance(joint, JointSet):
-        raise _fail(owner, f"joint={joint!r} must be a JointSet")
+        raise argument_error(owner, f"joint={joint!r} must be a JointSet")
     kinds = tuple(kinds)
     if not kinds and not seeds:
-        raise _fail(owner, "kinds=() and seeds=(): nothing to draw")
+        raise argument_error(owner, "kinds=() and seeds=(): nothing to draw")
     for k in kinds:
-        _check_choice(owner, "kinds", k, TRAJECTORY_KINDS)
+        check_choice(owner, "kinds", k, TRAJECTORY_KINDS)
     points = []
     for i, s in enumerate(seeds):
         x = joint.stack(np.asarray(s, dtype=float))
         if not joint.contains(x):
-            raise _fail(owner, f"seeds[{i}] is not in the set (joint.contains is False)")
+            raise argument_error(owner, f"seeds[{i}] is not in the set (joint.contains is False)")
         points.append(x)
 
     @st.composite
@@ -612,10 +616,10 @@ def lfc_parameters(base: LFCParameters | None = None,
     """
     owner = "lfc_parameters"
     if base is not None and not isinstance(base, LFCParameters):
-        raise _fail(owner, f"base={base!r} must be LFCParameters or None")
+        raise argument_error(owner, f"base={base!r} must be LFCParameters or None")
     names = LFCParameters.__dataclass_fields__
     for key in ranges:
-        _check_choice(owner, "parameter", key, tuple(names))
+        check_choice(owner, "parameter", key, tuple(names))
     fields = {}
     for key in names:
         default = getattr(base, key) if base is not None else LFC_RANGES.get(key, getattr(APPENDIX_A_LFC, key))
@@ -662,13 +666,13 @@ def lfc_loops(params: LFCParameters | SearchStrategy[LFCParameters] | None = Non
     if isinstance(params, LFCParameters):
         params = st.just(params)
     if not isinstance(params, SearchStrategy):
-        raise _fail(owner, f"params={params!r} must be LFCParameters, a strategy or None")
+        raise argument_error(owner, f"params={params!r} must be LFCParameters, a strategy or None")
     if controller is not None:
-        _check_choice(owner, "controller", controller, CONTROLLER_KINDS)
+        check_choice(owner, "controller", controller, CONTROLLER_KINDS)
     delays = (delay,) if isinstance(delay, (int, float)) else tuple(delay)
     for d in delays:
         if not (isinstance(d, (int, float)) and math.isfinite(d) and d >= 0 and (d == 0 or _on_dt(d, dt))):
-            raise _fail(owner, f"delay={d!r} must be 0 or a positive multiple of dt={dt!r} [s]")
+            raise argument_error(owner, f"delay={d!r} must be 0 or a positive multiple of dt={dt!r} [s]")
     gains = _float_range(owner, "K_i", K_i)
     lams = _float_range(owner, "q_lambda", q_lambda)
     kinds = st.sampled_from(CONTROLLER_KINDS) if controller is None else st.just(controller)

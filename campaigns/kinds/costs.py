@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..spec._values import format_bytes, number
+from ..spec.values import format_bytes, number
 from ..spec.campaign_spec import CampaignSpec
 from ..spec.loop_spec import LOOP_BYTES_PER_STATE_SQUARED, check_delay_states
 from ..spec.sources import InputWorstCase, NoiseSource, WorstCaseSource

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from plants.registry import Registry
 
-from ..spec._values import choice
+from ..spec.values import choice
 from ..spec.campaign_spec import CampaignSpec
 
 if TYPE_CHECKING:

@@ -9,13 +9,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
 
+import pandas as pd
+
 from .costs import paper_estimate, paper_table_seconds
-from ..spec._values import SpecError
+from ..spec.values import SpecError
 from ..spec.paper_kind import PAPER_TABLE_NAMES
 from ..spec.settings import PaperSettings
 from ..store.outputs import write_table_outputs
 from .kind import CampaignKind, KindPlan, register_kind
 from .paper import SettingsError, TableOutput, check_loops
+from .reference import COMPARISON_COLUMNS
 
 __all__ = ["PAPER_TABLES", "PAPER_TABLE_NAMES", "PAPER_TABLE_PARTS", "CampaignError", "PaperKind", "PaperTask", "TableParts",
            "paper_table", "run_paper_table", "table_parts"]
@@ -145,7 +148,8 @@ class PaperKind(CampaignKind):
                 merged.extend(store.read_blob(t))
             else:
                 merged.extend(parts.merge([store.read_blob(PaperTask(t, spec.settings, n).id) for n in parts.names]))
-        write_table_outputs(store.folder, merged.results, merged.comparison, merged.traces, merged.extra)
+        comparison = pd.DataFrame(merged.comparison, columns=COMPARISON_COLUMNS) if merged.comparison else None
+        write_table_outputs(store.folder, merged.results, comparison, merged.traces, merged.extra)
         files = ["results.csv"] + (["paper_comparison.csv"] if merged.comparison else [])
         files += [f"traces/{n}.csv" for n in merged.traces] + [f"{n}.csv" for n in merged.extra]
         return tuple(files)

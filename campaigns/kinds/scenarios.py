@@ -57,7 +57,7 @@ from controllers import (
     simulate,
 )
 
-from ..spec._values import SpecError
+from ..spec.values import SpecError
 from ..spec.campaign_spec import CampaignSpec
 from ..spec.loop_spec import LoopSpec
 from ..spec.plant_spec import PlantSpec

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from .costs import SECONDS_PER_ROW, item_seconds, sweep_estimate
-from ..spec._values import SpecError
+from ..spec.values import SpecError
 from ..store import StoreError, order_columns
 from .kind import CampaignKind, KindPlan, register_kind
 from .scenarios import TIMING_COLUMNS, ChunkResult, closed_loop, plan, run_chunk

@@ -45,7 +45,7 @@ import pandas as pd
 
 from controllers import PiecewiseConstant, simulate
 
-from ..spec._values import SpecError
+from ..spec.values import SpecError
 from ..spec.campaign_spec import CampaignSpec
 from ..spec.grid import GridSpec
 from ..spec.sources import InputWorstCase, StepSource, WorstCaseSource

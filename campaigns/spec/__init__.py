@@ -75,7 +75,7 @@ from __future__ import annotations
 
 from controllers import CONTROLLER_TYPES, PLANT_TYPES
 
-from ._values import SpecError
+from .values import SpecError
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
 from .controller_spec import ControllerSpec
 from .grid import GridSpec

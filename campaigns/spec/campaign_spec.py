@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 from .kind_spec import KIND_SPECS
-from ._values import boolean, choice, integer, label, positive, string
+from .values import boolean, choice, integer, label, positive, string
 from .controller_spec import ControllerSpec
 from .grid import GridSpec
 from .loop_spec import LoopSpec

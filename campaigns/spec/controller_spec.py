@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from controllers import CONTROLLER_TYPES, ControllerError, controller_type
 
-from ._values import SpecError, build, check_keys, choice, entry_prefix, hint, integer, label, number, positive, string
+from .values import SpecError, build, check_keys, choice, entry_prefix, hint, integer, label, number, positive, string
 
 __all__ = ["ControllerSpec", "parse_controller"]
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from controllers import ControllerError
 
-from ._values import SpecError
+from .values import SpecError
 from .controller_spec import ControllerSpec
 from .plant_spec import PlantSpec
 

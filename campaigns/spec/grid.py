@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from controllers import controller_type
 
-from ._values import SpecError, hint, table_of
+from .values import SpecError, hint, table_of
 from .loop_spec import LoopSpec
 
 __all__ = ["GridSpec", "check_grid_path", "flatten", "parse_grid"]

@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 from plants.registry import Registry
 
-from ._values import SpecError, choice
+from .values import SpecError, choice
 
 __all__ = ["KIND_SPECS", "KindSpec", "kind_spec", "register_kind_spec"]
 

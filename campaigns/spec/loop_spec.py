@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ._values import SpecError, build, check_keys, format_bytes, nonnegative, positive, table_of
+from .values import SpecError, build, check_keys, format_bytes, nonnegative, positive, table_of
 
 __all__ = ["LOOP_BYTES_PER_STATE_SQUARED", "MAX_DELAY_STATES", "LoopSpec", "check_delay_states", "delay_states",
            "parse_loop"]

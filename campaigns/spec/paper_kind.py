@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import fields
 from typing import Any
 
-from ._values import SpecError, choice
+from .values import SpecError, choice
 from .campaign_spec import CampaignSpec
 from .kind_spec import KindSpec, register_kind_spec
 from .settings import PaperSettings, parse_settings

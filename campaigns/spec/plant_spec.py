@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from controllers import PLANT_TYPES, ControllerError, PlantType, preset_plant_type
 
-from ._values import SpecError, check_keys, choice, hint, number, string, table_of
+from .values import SpecError, check_keys, choice, hint, number, string, table_of
 from .user_models import HARNESS_SIGNALS, load_plant_model
 
 __all__ = ["PLANT_PRESETS", "MODEL_KIND", "PlantSpec", "parse_plant"]

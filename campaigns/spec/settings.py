@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields, replace
 from controllers import avr_dobc, lab_dobc, lfc_dobc
 from plants import APPENDIX_A_AVR, APPENDIX_A_LFC, AVRParameters, LFCParameters
 
-from ._values import SpecError, boolean, check_keys, integer, number, string, table_of
+from .values import SpecError, boolean, check_keys, integer, number, string, table_of
 from .loop_spec import MAX_DELAY_STATES, delay_states
 
 __all__ = ["PaperSettings", "PAPER_SETTINGS", "AVR_DOBC_STRUCTURES", "STEP_PERIOD", "parse_settings"]

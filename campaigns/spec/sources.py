@@ -7,7 +7,7 @@ from functools import lru_cache
 from importlib.resources import files
 from typing import ClassVar
 
-from ._values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
+from .values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
                       optional, positive, string)
 
 __all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "InputWorstCase", "NoiseSource",

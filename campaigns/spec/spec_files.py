@@ -12,7 +12,7 @@ from dataclasses import replace
 from importlib.resources import files
 from pathlib import Path
 
-from ._values import SpecError, check_keys, hint, table_of
+from .values import SpecError, check_keys, hint, table_of
 from .campaign_spec import CampaignSpec
 from .kind_table import KIND_SPECS, kind_spec
 

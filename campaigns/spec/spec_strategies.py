@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from hypothesis.strategies import SearchStrategy
 
 from controllers import CONTROLLER_TYPES, PLANT_TYPES, plant_type
-from worstcase.strategies import LFC_RANGES, _check_choice, _fail  # the same argument errors as the loop strategies
+from worstcase.strategies import LFC_RANGES, argument_error, check_choice  # the same argument errors as the loop strategies
 
 from .campaign_spec import OutputSpec, StressSpec
 from .kind_table import KIND_SPECS
@@ -186,9 +186,9 @@ def campaign_specs(kinds: Sequence[str] = _SPEC_KINDS) -> SearchStrategy[dict]:
     """
     kinds = tuple(kinds)
     if not kinds:
-        raise _fail("campaign_specs", "kinds=() is empty")
+        raise argument_error("campaign_specs", "kinds=() is empty")
     for k in kinds:
-        _check_choice("campaign_specs", "kinds", k, _SPEC_KINDS)
+        check_choice("campaign_specs", "kinds", k, _SPEC_KINDS)
     options = [(_paper_doc() if k == "paper" else _sweep_doc(k)) for k in kinds]
     return st.one_of(options)
 
@@ -482,9 +482,9 @@ def broken_campaign_specs(defects: Sequence[str] = SPEC_DEFECTS,
     """
     defects = tuple(defects)
     for d in defects:
-        _check_choice("broken_campaign_specs", "defects", d, SPEC_DEFECTS)
+        check_choice("broken_campaign_specs", "defects", d, SPEC_DEFECTS)
     if not defects:
-        raise _fail("broken_campaign_specs", "defects=() is empty")
+        raise argument_error("broken_campaign_specs", "defects=() is empty")
 
     @st.composite
     def draw_broken(draw) -> BrokenSpec:

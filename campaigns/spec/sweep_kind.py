@@ -13,7 +13,7 @@ from typing import Any
 
 from controllers import ControllerError, FilterOrderError
 
-from ._values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
+from .values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
 from .controller_spec import parse_controller
 from .designs import CLOSED_LOOP_ROW, Design, closed_loop, designs

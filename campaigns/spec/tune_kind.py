@@ -5,7 +5,7 @@ The handler that searches the ranges is :mod:`campaigns.kinds.tune`.
 
 from __future__ import annotations
 
-from ._values import SpecError, choice, hint
+from .values import SpecError, choice, hint
 from .designs import CLOSED_LOOP_ROW
 from .grid import check_grid_path
 from .kind_spec import register_kind_spec

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ._values import (SpecError, boolean, check_keys, integer, label, number, optional, positive, string,
+from .values import (SpecError, boolean, check_keys, integer, label, number, optional, positive, string,
                       table_of)
 from .grid import flatten  # bare dotted keys arrive as nested tables, as in [grid]
 

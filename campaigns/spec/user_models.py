@@ -59,7 +59,7 @@ import numpy as np
 from controllers import (DOBC, ClosedLoop, ControllerError, PlantType, QFilter, plant_loop, relative_degree,
                          rename_signals)
 
-from ._values import SpecError
+from .values import SpecError
 from .model_files import file_signature, import_root, model_file_hashes, module_sources
 
 __all__ = ["HARNESS_SIGNALS", "MODEL_SUFFIXES", "LoadedModel", "load_plant_model"]

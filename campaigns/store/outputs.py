@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..kinds.reference import COMPARISON_COLUMNS
 
 __all__ = [
     "RESULT_KEY_COLUMNS",
@@ -170,13 +169,16 @@ def sort_results(df: pd.DataFrame) -> pd.DataFrame:
     return df.sort_values(keys, kind="mergesort").reset_index(drop=True) if keys else df
 
 
-def write_table_outputs(folder: Path, results: list[dict], comparison: list[dict],
+def write_table_outputs(folder: Path, results: list[dict], comparison: pd.DataFrame | None,
                         traces: dict[str, pd.DataFrame], extra: dict[str, pd.DataFrame]) -> None:
-    """Write results.csv, paper_comparison.csv, traces/*.csv and extra tables into ``folder``."""
+    """Write results.csv, paper_comparison.csv (unless ``comparison`` is None), traces/*.csv and extra tables.
+
+    The comparison's columns are its owner's (the paper kind's); the store writes the frame as given.
+    """
     folder = Path(folder)
     write_csv_atomic(sort_results(pd.DataFrame(results)), folder / "results.csv")
-    if comparison:
-        write_csv_atomic(pd.DataFrame(comparison, columns=COMPARISON_COLUMNS), folder / "paper_comparison.csv")
+    if comparison is not None:
+        write_csv_atomic(comparison, folder / "paper_comparison.csv")
     for name, df in traces.items():
         write_csv_atomic(df, folder / "traces" / f"{name}.csv")
     for name, df in extra.items():
