@@ -13,8 +13,9 @@ import pytest
 from campaigns import cli
 from campaigns.registry import shipped_campaigns
 from campaigns.spec import parse_spec, resolve_spec, spec_to_dict
+from _specs import PAPER_CONTROLLERS, STEP_SOURCE
 
-SWEEP = """\
+SWEEP = ("""\
 [campaign]
 name = "cli_sweep"
 kind = "sweep"
@@ -27,24 +28,8 @@ preset = "APPENDIX_A_LFC"
 [loop]
 horizon = 10.0
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
-[[sources]]
-name = "step"
-type = "steps"
-dP_pv = -0.066
-dP_L = 0.133
-
+""" + PAPER_CONTROLLERS + """
+""" + STEP_SOURCE + """
 [[sources]]
 name = "noise"
 type = "noise"
@@ -60,7 +45,7 @@ names = ["df_max", "ISE", "settling_time"]
 [output]
 chunk_size = 2
 traces = true
-"""
+""")
 
 
 @pytest.fixture()

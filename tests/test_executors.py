@@ -20,9 +20,10 @@ from campaigns.executors import (
 from campaigns.runner import run_campaign
 from campaigns.kinds.scenarios import plan
 from campaigns.spec import parse_spec
+from _specs import PAPER_CONTROLLERS, STEP_SOURCE
 
 # 24 loops (12 inertias x 2 controllers), a step and a noisy load each: 24 chunks of 2 rows.
-SPEC = """\
+SPEC = ("""\
 [campaign]
 name = "executors"
 kind = "sweep"
@@ -34,24 +35,8 @@ preset = "APPENDIX_A_LFC"
 [loop]
 horizon = 20.0
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
-[[sources]]
-name = "step"
-type = "steps"
-dP_pv = -0.066
-dP_L = 0.133
-
+""" + PAPER_CONTROLLERS + """
+""" + STEP_SOURCE + """
 [[sources]]
 name = "noise"
 type = "noise"
@@ -62,7 +47,7 @@ dP_L = 0.1
 [grid]
 plant.H = [1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1]
 loop.delay = [0.0]
-"""
+""")
 
 
 @pytest.fixture(scope="module")

@@ -21,11 +21,12 @@ from campaigns.runner import run_campaign
 from campaigns.kinds.scenarios import noise_rng, plan, run_chunk
 from campaigns.spec import load_spec, parse_spec
 from campaigns.store import Store
+from _specs import PAPER_CONTROLLERS, STEP_SOURCE
 
 # 40 loops (10 inertias x 2 integral gains x 2 controllers -> 40 chunks), a step and a noisy load
 # each: ~3 s in one process (building a loop costs more than simulating it), long enough to be
 # killed in the middle.
-KILL_SPEC = """\
+KILL_SPEC = ("""\
 [campaign]
 name = "killme"
 kind = "sweep"
@@ -34,24 +35,8 @@ seed = 3
 [plant]
 preset = "APPENDIX_A_LFC"
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
-[[sources]]
-name = "step"
-type = "steps"
-dP_pv = -0.066
-dP_L = 0.133
-
+""" + PAPER_CONTROLLERS + """
+""" + STEP_SOURCE + """
 [[sources]]
 name = "noise"
 type = "noise"
@@ -64,7 +49,7 @@ controllers.Integral.K_i = [0.1, 0.3]
 
 [output]
 chunk_size = 4
-"""
+""")
 
 
 def _chunk_files(folder: Path) -> list[Path]:
@@ -119,7 +104,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
 
 def test_table4_cases_through_a_toml_sweep():
     """Cases B, C, D of Table 4 as a user campaign: the same numbers as campaigns.kinds.paper.table4."""
-    text = """
+    text = ("""
 [campaign]
 name = "t4"
 kind = "sweep"
@@ -127,18 +112,7 @@ kind = "sweep"
 [plant]
 preset = "APPENDIX_A_LFC"
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "B"
 type = "steps"
@@ -156,7 +130,7 @@ dP_L = 0.133
 
 [grid]
 loop.delay = [0.0, 0.02]
-"""
+""")
     spec = parse_spec(tomllib.loads(text))
     p = plan(spec)
     rows = pd.DataFrame([r for c in p.chunks for r in run_chunk(c).rows])

@@ -20,8 +20,9 @@ from campaigns.sizing import (
     worst_case_bytes,
 )
 from campaigns.spec import SpecError, parse_spec
+from _specs import PAPER_CONTROLLERS
 
-BASE = """\
+BASE = ("""\
 [campaign]
 name = "size"
 kind = "sweep"
@@ -32,23 +33,12 @@ preset = "APPENDIX_A_LFC"
 [loop]
 horizon = {horizon}
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "step"
 type = "steps"
 dP_L = 0.1
-"""
+""")
 
 NOISE = """
 [[sources]]

@@ -15,8 +15,9 @@ from controllers import lfc_dobc, lfc_loop
 from plants import APPENDIX_A_LFC
 from reports.units import metric_unit
 from worstcase import worst_case
+from _specs import PAPER_CONTROLLERS
 
-SPEC = """\
+SPEC = ("""\
 [campaign]
 name = "wc_objective"
 kind = "sweep"
@@ -30,18 +31,7 @@ preset = "APPENDIX_A_LFC"
 dt = 0.01
 horizon = 4.0
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "worst"
 type = "worstcase"
@@ -57,7 +47,7 @@ plant.H = [2.0]
 
 [output]
 chunk_size = 1
-"""
+""")
 
 
 def _run(tmp_path: Path, name: str) -> pd.Series:

@@ -13,6 +13,7 @@ import pytest
 
 from campaigns import cli
 from campaigns.kinds.scenarios import plan
+from _specs import PAPER_CONTROLLERS
 from campaigns.spec import (
     PAPER_TABLE_NAMES,
     CampaignSpec,
@@ -27,7 +28,7 @@ from campaigns.spec import (
     to_toml,
 )
 
-BASE = """\
+BASE = ("""\
 [campaign]
 name = "bad"
 kind = "sweep"
@@ -35,18 +36,7 @@ kind = "sweep"
 [plant]
 preset = "APPENDIX_A_LFC"
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "step"
 type = "steps"
@@ -54,7 +44,7 @@ dP_L = 0.133
 
 [grid]
 plant.H = [1.0, 2.0]
-"""
+""")
 
 PAPER = """\
 [campaign]

@@ -29,8 +29,9 @@ from campaigns import cli
 from campaigns.store._lock import FolderLock
 from campaigns.store.outputs import file_mode
 from campaigns.store import Store
+from _specs import PAPER_CONTROLLERS
 
-SMALL = """\
+SMALL = ("""\
 [campaign]
 name = "small"
 kind = "sweep"
@@ -42,18 +43,7 @@ preset = "APPENDIX_A_LFC"
 [loop]
 horizon = 5.0
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "step"
 type = "steps"
@@ -73,7 +63,7 @@ names = ["df_max", "ISE"]
 [output]
 chunk_size = 1
 traces = true
-"""
+""")
 
 # 80 one-row chunks computed in this order by one process: long enough (seconds) to be
 # interrupted in the middle on any machine, and each chunk is a fraction of a second.
