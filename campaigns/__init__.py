@@ -1,11 +1,15 @@
 """Campaigns: the paper's tables, parameter sweeps, stress tests and the ``wc-campaign`` runner.
 
-Layers: :mod:`~campaigns.spec` (TOML → validated frozen spec; one module per concept behind
-it), :mod:`~campaigns.kinds` (the kind handlers), :mod:`~campaigns.spec.user_models` (``model =``
-references), :mod:`~campaigns.kinds.scenarios`
-(spec → scenarios and chunks; evaluating a chunk), :mod:`~campaigns.executors` (where chunks
-run), :mod:`~campaigns.store` (chunk files, manifest, resume), :mod:`~campaigns.runner`
-(all of it for one folder), :mod:`~campaigns.progress` (the smoothed ETA), :mod:`~campaigns.cli` (``wc-campaign``).
+Wings, with imports one way (run → kinds → spec and store):
+
+* :mod:`~campaigns.spec`: TOML → validated frozen spec, one module per concept, and each
+  kind's spec half (its tables, parse, check, write-back);
+* :mod:`~campaigns.kinds`: each kind's handler (plan, compute, write) and what they share
+  (scenarios and chunks, worst-case rows, the cost model, the paper's tables);
+* :mod:`~campaigns.store`: the campaign folder (chunk files, manifest, checksums, lock, resume);
+* the run, here: :mod:`~campaigns.runner` (all of it for one folder), :mod:`~campaigns.executors`
+  (where chunks run), :mod:`~campaigns.progress` (the smoothed ETA), :mod:`~campaigns.sizing`
+  (the size guard), :mod:`~campaigns.cli` (``wc-campaign``).
 """
 
 from importlib import import_module
@@ -70,8 +74,8 @@ _EXPORTS = {
     "margins_table": "kinds.margins",
     "TuneKind": "kinds.tune",
 }
-"""Exported name → submodule (spec names through :mod:`~campaigns.spec`, which registers the
-kinds). Imported on first use (PEP 562): ``wc-campaign`` starts in milliseconds, so a Ctrl-C
+"""Exported name → submodule (spec names through :mod:`~campaigns.spec`, kind handlers through
+:mod:`~campaigns.kinds`, which registers them all). Imported on first use (PEP 562): ``wc-campaign`` starts in milliseconds, so a Ctrl-C
 during start-up meets its handler, not a traceback."""
 
 __all__ = [
