@@ -7,8 +7,9 @@ The cost names are re-exported here for the size guard's users.
 
 from __future__ import annotations
 
-import os
 import re
+
+from controllers.memory import default_max_memory
 
 from .kinds import kind_handler
 from .kinds.costs import (BASE_BYTES, BYTES_PER_ROW, SECONDS_PER_ROW, SECONDS_PER_SAMPLE, SIM_BYTES_PER_SAMPLE,
@@ -66,11 +67,6 @@ def parse_memory(text: str) -> int:
     if not m or float(m.group(1)) <= 0:
         raise ValueError(f"max_memory={text!r}: expected a size like 8G, 512M or 1.5T")
     return int(float(m.group(1)) * _UNITS[m.group(2).lower()])
-
-
-def default_max_memory() -> int:
-    """Half of this machine's physical memory [B]."""
-    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
 
 
 def estimate_size(spec: CampaignSpec, workers: int = 1) -> SizeEstimate:
