@@ -8,7 +8,7 @@ from ._paths import UnsafePathError, safe_child, safe_name
 from .campaign import CampaignData, ReportInputError, load_campaign
 from .headline import Headline, build_headline
 from .html import REPORT_NAME, render_report
-from . import tune  # noqa: F401,E402  (registers the tune section)
+from . import paper, stress, tune  # noqa: F401,E402  (each kind's section module registers its sections)
 from .tidy import column_units, results_long, worstcase_document
 
 __all__ = [

@@ -18,28 +18,19 @@ from typing import Any
 import pandas as pd
 from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
-from . import figures, stress, tables, tidy
+from . import figures, tables, tidy
 from ._paths import safe_child, safe_name
-from .campaign import CampaignData, load_campaign, natural_key
+from .campaign import CampaignData, load_campaign
 from .headline import build_headline
-from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon
+from .paper import PAPER_TABLES
 from .sections import (Block, Progress, Section, SectionBuilder, draw_figures, make_section, register_section,
                        registered_sections, text_block)
-from .units import metric_unit
+from .stress import is_stress
 
 __all__ = ["render_report", "build_sections", "Section", "Block", "Progress", "REPORT_NAME", "PAPER_TABLES"]
 
 #: File name of the report inside the campaign folder.
 REPORT_NAME = "report.html"
-
-#: Paper tables known to the report: ``table`` key -> (section id, title).
-PAPER_TABLES: dict[str, tuple[str, str]] = {
-    "1": ("table1", "Table 1: Q-filter performance for different λ"),
-    "2": ("table2", "Table 2: AVR terminal-voltage step response"),
-    "3": ("table3", "Table 3: robustness tests, step vs. worst case"),
-    "4": ("table4", "Table 4: LFC frequency response"),
-    "hw": ("hardware", "Laboratory hardware"),
-}
 
 _TEMPLATES = Path(__file__).with_name("templates")
 
@@ -74,239 +65,8 @@ def _provenance(b: SectionBuilder) -> Section | None:
     return make_section("provenance", "Provenance", blocks)
 
 
-def _paper_rows(b: SectionBuilder, key: str) -> pd.DataFrame | None:
-    paper = b.data.paper
-    if paper is None:
-        return None
-    rows = paper[paper["table"] == key]
-    return rows if not rows.empty else None
-
-
-def _with_units(rows: pd.DataFrame, key: str) -> pd.DataFrame:
-    """Fill units the paper does not print (its integral indices) from :mod:`reports.units`."""
-    signal = "p.u." if key == "2" else "Hz"
-    missing = rows["unit"].str.strip() == ""
-    if not missing.any():
-        return rows
-    filled = rows["metric"].map(lambda m: metric_unit(str(m), signal))
-    return rows.assign(unit=rows["unit"].where(~missing, filled))
-
-
-def _comparison_blocks(rows: pd.DataFrame | None, title: str, key: str = "") -> list[Block | None]:
-    if rows is None:
-        return []
-    rows = _with_units(rows, key)
-    blocks: list[Block | None] = []
-    for case in sorted(dict.fromkeys(rows["case"]), key=natural_key):
-        part = rows[rows["case"] == case]
-        gone = part["verdict"].map(tables.verdict_class) == "unavailable"
-        if (~gone).any():
-            caption = f"{title}, case {case}: paper vs. reproduced"
-            blocks.append(Block("table", tables.comparison_table(part[~gone], caption)))
-        if gone.any():
-            caption = f"{title}, case {case}: printed values that cannot be reproduced"
-            blocks.append(Block("table", tables.unavailable_table(part[gone], caption)))
-    return blocks
-
-
-def _paper_summary(b: SectionBuilder) -> Section | None:
-    paper = b.data.paper
-    if paper is None or paper.empty:
-        return None
-    keys = sorted(dict.fromkeys(paper["table"]), key=lambda t: (t not in PAPER_TABLES, natural_key(t)))
-    names = {k: PAPER_TABLES.get(k, ("", f"Table {k}"))[1] for k in keys}
-    intro = text_block(
-        "Every printed number of the paper beside its reproduction. Rows marked mismatch are "
-        "kept and shown with their reason; unavailable means the paper's setting is unknown."
-    )
-    summary = Block("table", tables.verdict_summary_table(paper, names))
-    return make_section("paper-summary", "Paper vs. reproduction", [intro, summary])
-
-
-def _table1(b: SectionBuilder) -> Section | None:
-    sid, title = PAPER_TABLES["1"]
-    blocks = _comparison_blocks(_paper_rows(b, "1"), "Table 1", "1")
-    if b.data.bode is not None:
-        blocks.append(b.figure(figures.qfilter_bode_svg, b.data.bode,
-                               caption="Bode diagram of Q(s) for the λ of Table 1; dotted line at 0.1 rad/s."))
-    return make_section(sid, title, blocks)
-
-
-def _table2(b: SectionBuilder) -> Section | None:
-    sid, title = PAPER_TABLES["2"]
-    blocks = _comparison_blocks(_paper_rows(b, "2"), "Table 2", "2")
-    for _stem, case, frame in b.traces(r"table2_(.+)"):
-        caption = f"Terminal-voltage response to a unit step in V_ref, case {case}."
-        blocks.append(b.figure(figures.avr_step_svg, frame, f"AVR step response, case {case}", caption=caption))
-    return make_section(sid, title, blocks)
-
-
-def _horizon(b: SectionBuilder) -> tuple[float | None, float | None]:
-    params = b.data.manifest.get("parameters")
-    return set_horizon(params) if isinstance(params, dict) else (None, None)
-
-
-def _table3(b: SectionBuilder) -> Section | None:
-    sid, title = PAPER_TABLES["3"]
-    blocks: list[Block | None] = []
-    if (step := tables.table3_step_table(b.data.paper)) is not None:
-        blocks.append(Block("table", step))
-    wc = b.data.worstcase
-    wc_tables = tables.worstcase_tables(wc, _horizon(b))
-    if wc_tables:
-        blocks.append(text_block("The same tests inside the paper's own uncertainty sets (defined in the headline): "
-                            "one table per loop, the exact worst case per set beside the step."))
-    blocks += [Block("table", t) for t in wc_tables]
-    rows = _paper_rows(b, "3")
-    if rows is not None:
-        off = rows[(rows["metric"] != "df_max") & (rows["verdict"].map(tables.verdict_class) != "match")]
-        if not off.empty:
-            blocks.append(Block("table", tables.comparison_table(off, "Other Table 3 quantities that do not match")))
-    if wc is not None:
-        for controller in dict.fromkeys(wc["controller"]):
-            caption = (f"{controller}: peak |Δf| per test under the step of Table 3 and the exact worst case "
-                       "inside each disturbance set (log scale; a black tick is a certified bound above the "
-                       "attained value).")
-            blocks.append(b.figure(figures.worstcase_bars_svg, wc, controller, caption=caption))
-    return make_section(sid, title, blocks)
-
-
-def _table4(b: SectionBuilder) -> Section | None:
-    sid, title = PAPER_TABLES["4"]
-    blocks = _comparison_blocks(_paper_rows(b, "4"), "Table 4", "4")
-    for _stem, case, frame in b.traces(r"table4_(.+)"):
-        blocks.append(b.figure(figures.frequency_response_svg, frame, f"Frequency deviation, case {case}",
-                               caption=f"Frequency deviation, integral vs. DOBC, case {case}."))
-        blocks.append(b.figure(figures.disturbance_estimate_svg, frame, f"Disturbance estimate, case {case}",
-                               caption=f"Actual vs. estimated disturbance, case {case}."))
-    return make_section(sid, title, blocks)
-
-
-def _hardware(b: SectionBuilder) -> Section | None:
-    sid, title = PAPER_TABLES["hw"]
-    blocks = _comparison_blocks(_paper_rows(b, "hw"), "Laboratory", "hw")
-    for stem, _rest, frame in b.traces(r"lab(?:_(.+))?"):
-        blocks.append(b.figure(figures.traces_svg, frame, f"Laboratory plant ({stem})",
-                               caption=f"Laboratory plant simulation ({stem})."))
-    return make_section(sid, title, blocks)
-
-
-def _other_paper_tables(b: SectionBuilder) -> Section | None:
-    paper = b.data.paper
-    if paper is None:
-        return None
-    blocks: list[Block | None] = []
-    for key in sorted(set(paper["table"]).difference(PAPER_TABLES), key=natural_key):
-        blocks += _comparison_blocks(_paper_rows(b, key), f"Table {key}", key)
-    return make_section("paper-other", "Other paper comparisons", blocks)
-
-
-def _panel_item(rec: dict, at_end: bool) -> str:
-    peak, bound = rec.get("peak_hz"), rec.get("bound_hz")
-    text = f"{rec['test']} {fmt(peak)} Hz"
-    if certificate(rec).startswith("≤"):
-        text += f" ≤ {fmt(bound)}"
-    return text + (f" {tables.HORIZON_MARK}" if at_end else "")
-
-
-def _certificate_summary(records: list[dict]) -> str:
-    """How the values of one figure are certified, grouped: "closed form, LP agrees to ≤ 1e-10 (16 tests)"."""
-    groups: dict[str, list[dict]] = {}
-    for rec in records:
-        cert = certificate(rec)
-        kind = ("gap" if cert.startswith("≤") else "closed form + LP" if "LP agrees" in cert
-                else "closed form" if "closed form" in cert else "LP" if "bound" in cert else cert)
-        groups.setdefault(kind, []).append(rec)
-    parts = []
-    for kind, recs in groups.items():
-        n = f"{len(recs)} test{'s' if len(recs) != 1 else ''}"
-        if kind == "closed form + LP":
-            worst = max(float(r["lp_rel_diff"]) for r in recs)
-            parts.append(f"exact by the closed form, the LP agrees to ≤ {worst:.0e} ({n})")
-        elif kind == "closed form":
-            parts.append(f"exact by the closed form ({n})")
-        elif kind == "LP":
-            parts.append(f"exact by LP, certified bound = value ({n})")
-        elif kind == "gap":
-            solved = max(int(float(r.get("n_solved") or 0)) for r in recs)
-            parts.append(f"LP search stopped after {solved} LPs: attained value ≤ certified bound ({n})")
-        else:
-            parts.append(f"{kind} ({n})")
-    return "; ".join(parts)
-
-
-def _worstcase_panels(b: SectionBuilder, controller: str, wset: str) -> tuple[list[dict], list[str]]:
-    """Panels of one loop and set, and one caption item per test."""
-    wc = b.data.worstcase
-    horizon, tau = _horizon(b)
-    rows = wc[(wc["controller"] == controller) & (wc["set"] == wset)]
-    panels, items = [], []
-    for rec in sorted(rows.to_dict("records"), key=lambda r: natural_key(r["test"])):
-        stem = f"worstcase_{rec['test']}_{safe_name(controller)}_{wset}"
-        trace = b.data.traces.get(stem)
-        if trace is not None:
-            b.used.add(stem)
-        found = b.disturbance(rec["test"], controller, wset)
-        if found is None and trace is None:
-            continue
-        if found is None:
-            found = trace["t"].to_list(), {c: trace[c].to_list() for c in ("dP_pv", "dP_L") if c in trace}
-        starts, channels = found
-        end = horizon if horizon is not None else float(max(starts)) + (tau or 0.0)
-        at_end = peak_at_horizon_end(rec["t_peak_s"], horizon, tau)
-        mark = f" {tables.HORIZON_MARK}" if at_end else ""
-        panels.append({"title": f"{rec['test']}: {fmt(rec['peak_hz'])} Hz{mark}", "starts": starts,
-                       "channels": channels, "end": end, "trace": trace, "at_end": at_end, "record": rec})
-        items.append(_panel_item(rec, at_end))
-    return panels, items
-
-
-def _worstcase_traces(b: SectionBuilder) -> Section | None:
-    wc = b.data.worstcase
-    if wc is None or wc.empty:
-        return None
-    horizon = _horizon(b)[0]
-    blocks: list[Block | None] = []
-    partial = False
-    for controller in dict.fromkeys(wc["controller"]):
-        for wset in ordered_sets(wc["set"]):
-            if wset == "step":
-                continue
-            panels, items = _worstcase_panels(b, controller, wset)
-            if not panels:
-                continue
-            traced = [p for p in panels if p["trace"] is not None]
-            split = bool(traced) and len(traced) < len(panels)
-            if split:
-                # Δf for only some tests: a grid of disturbances, then the traced tests in full.
-                partial = True
-                panels = [{**p, "trace": None} for p in panels]
-            records = [p["record"] for p in panels]
-            ends = sum(p["at_end"] for p in panels)
-            what = ("(deviation from the forecast, top) and the Δf it causes (bottom)" if traced and not split
-                    else "(deviation from the forecast)")
-            caption = (f"{controller}, {wset} set: the worst-case disturbance of each test {what}; peak |Δf| "
-                       f"per test: {', '.join(items)}. Certificates: {_certificate_summary(records)}.")
-            if ends:
-                caption += (f" {tables.HORIZON_MARK} {ends} of {len(panels)} peaks sit at the end of the "
-                            f"{fmt(horizon)} s horizon: the worst case may still grow with a longer horizon.")
-            blocks.append(b.figure(figures.worstcase_grid_svg, panels, f"Worst cases: {controller}, {wset} set",
-                                   caption=caption))
-            for p in traced if split else []:
-                rec = p["record"]
-                blocks.append(b.figure(figures.worstcase_trajectory_svg, p["trace"],
-                                       f"Worst case: {rec['test']}, {controller}, {wset} set",
-                                       caption=f"{controller}, {wset} set, {rec['test']}: worst-case disturbance "
-                                               f"and Δf(t); {_panel_item(rec, p['at_end'])}, {certificate(rec)}."))
-    if partial:
-        blocks.insert(0, text_block("Δf(t) is drawn in full for the tests whose trace the campaign wrote "
-                               "(traces/worstcase_<test>_<loop>_<set>.csv); for the others only the worst-case "
-                               "disturbance (worstcase_trajectories.csv) is recorded."))
-    return make_section("worstcase-trajectories", "Worst-case trajectories of every test", blocks)
-
-
 def _results_summary(b: SectionBuilder) -> Section | None:
-    if b.data.paper is not None or b.data.results.empty or _is_stress(b):
+    if b.data.paper is not None or b.data.results.empty or is_stress(b):
         return None
     summaries = tables.controller_summary_tables(b.data.results, b.max_rows)
     blocks: list[Block | None] = [Block("table", t) for t in summaries]
@@ -334,89 +94,6 @@ def _worst_scenarios(b: SectionBuilder) -> Section | None:
                    f"{tables.format_value(rec['_peak'])} Hz with {rec['controller']}.")
         blocks.append(b.figure(figures.traces_svg, frame, f"Scenario {rec['scenario']}", caption=caption))
     return make_section("worst-scenarios", "Worst scenarios", blocks)
-
-
-def _grid(b: SectionBuilder) -> list[str]:
-    return stress.grid_columns(b.data.manifest, b.data.results)
-
-
-def _is_stress(b: SectionBuilder) -> bool:
-    return bool(_grid(b)) and "df_max" in b.data.results
-
-
-def _grid_labels(grid: list[str]) -> dict[str, str]:
-    return {c: stress.grid_label(c) for c in grid}
-
-
-def _stress_summary(b: SectionBuilder) -> Section | None:
-    if not _is_stress(b):
-        return None
-    res, grid = b.data.results, _grid(b)
-    counts = stress.row_counts(res)
-    stable = stress.stable_rows(res)
-    cols = grid + [c for c in ("df_max", "bound", "margin", "method", "status", "spectral_radius") if c in res]
-    blocks: list[Block | None] = [text_block(f"results.csv holds {counts.sentence()} Stable rows, worst first; "
-                                        "the unstable rows are listed in their own table below.")]
-    for controller in dict.fromkeys(res["controller"]):
-        mine = stable[stable["controller"] == controller]
-        peak = pd.to_numeric(mine["df_max"], errors="coerce")
-        mine = mine.assign(_p=peak).sort_values("_p", ascending=False, kind="mergesort", na_position="last")
-        total = int((res["controller"] == controller).sum())
-        caption = f"{controller}: {len(mine)} stable rows of its {total} (of {counts.rows} in results.csv), worst first"
-        table = tables.frame_table(mine, caption, columns=cols, max_rows=b.max_rows)
-        header = (tuple(tables.Cell(stress.grid_label(c) if c in grid else _column_label(c)) for c in cols),)
-        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, note=table.note)))
-    if (unstable := stress.unstable_table(res, grid)) is not None:
-        blocks.append(Block("table", unstable))
-    return make_section("summary", "Results per controller", blocks)
-
-
-def _column_label(column: str) -> str:
-    unit = metric_unit(column)
-    return f"{column} [{unit}]" if unit else column
-
-
-def _stress_heatmap(b: SectionBuilder) -> Section | None:
-    if not _is_stress(b):
-        return None
-    grid = _grid(b)
-    numeric = [c for c in grid if pd.api.types.is_numeric_dtype(b.data.results[c])]
-    if len(numeric) < 2:
-        return None
-    x, y = numeric[0], numeric[1]
-    panel = numeric[2] if len(numeric) > 2 else None
-    rest = [stress.grid_label(c) for c in grid if c not in (x, y, panel)]
-    limit = stress.frequency_limit(b.data.manifest)
-    over = f" Each cell is the largest worst case over {', '.join(rest)}." if rest else ""
-    caption = (f"Worst peak |Δf| per {stress.grid_label(x)} × {stress.grid_label(y)}"
-               + (f", one panel per {stress.grid_label(panel)} and loop." if panel else ", one panel per loop.")
-               + over + " Grey hatched cells: unstable loop, no finite worst case.")
-    fig = b.figure(figures.worstcase_heatmap_svg, b.data.results, x, y, panel, _grid_labels(grid),
-                   caption=caption, limit=limit)
-    return make_section("heatmap", "Worst case over the grid", [fig])
-
-
-def _margins(b: SectionBuilder) -> Section | None:
-    res = b.data.results
-    if _is_stress(b) and "margin" in res:
-        grid = _grid(b)
-        blocks: list[Block | None] = [
-            text_block("Margin k*: the largest scale of the set's deviations (ζ → 1 ± k·|ζ − 1|) for which the worst "
-                  "|Δf| stays within the limit; k* < 1 means the set as given already exceeds it."),
-            b.figure(figures.margin_points_svg, res, grid, _grid_labels(grid),
-                     caption="Margin of every stable grid point against each grid parameter (unstable rows have "
-                             "none and are listed in the unstable table)."),
-        ]
-        return make_section("margins", "Stress margins", blocks)
-    margins = b.data.margins
-    if margins is None or margins.empty:
-        return None
-    blocks = [
-        text_block("Margin: the largest scale of the disturbance budget that keeps |Δf| within the limit."),
-        Block("table", tables.frame_table(margins, "Margins", max_rows=b.max_rows,
-                                          units={c: metric_unit(c) for c in margins.columns})),
-    ]
-    return make_section("margins", "Stress margins", blocks)
 
 
 def _benchmarks(b: SectionBuilder) -> Section | None:
@@ -553,12 +230,9 @@ def render_report(folder: Path, *, max_rows: int = 50, worst_scenarios: int = 5,
     return out
 
 
-# The sections this module makes, at positions 10, 20, ...; a kind's section module registers
-# its own between them (reports.tune: 135, after the worst scenarios).
-for _position, (_name, _make) in enumerate({
-        "paper-summary": _paper_summary, "table1": _table1, "table2": _table2, "table3": _table3, "table4": _table4,
-        "hardware": _hardware, "paper-other": _other_paper_tables, "worstcase-trajectories": _worstcase_traces,
-        "summary": _results_summary, "stress-summary": _stress_summary, "heatmap": _stress_heatmap,
-        "margins": _margins, "worst-scenarios": _worst_scenarios, "benchmarks": _benchmarks,
-        "other-traces": _other_traces, "all-results": _all_results, "provenance": _provenance}.items(), start=1):
-    register_section(_name, _make, 10 * _position)
+# The sections this module makes; the kinds' section modules register theirs between them:
+# reports.paper 10-80, reports.stress 100-120, reports.tune 135.
+for _name, _make, _position in (("summary", _results_summary, 90), ("worst-scenarios", _worst_scenarios, 130),
+                                ("benchmarks", _benchmarks, 140), ("other-traces", _other_traces, 150),
+                                ("all-results", _all_results, 160), ("provenance", _provenance, 170)):
+    register_section(_name, _make, _position)

@@ -19,9 +19,13 @@ import pandas as pd
 
 from .campaign import natural_key
 from .robustness import as_float, fmt
+from . import figures, tables
+from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 from .tables import Cell, Row, Table, format_value, is_unstable
+from .units import metric_unit
 
 __all__ = [
+    "is_stress",
     "GRID_PREFIX",
     "GRID_LABELS",
     "Counts",
@@ -263,3 +267,94 @@ def source_set_sentence(source: Mapping[str, Any]) -> str:
     }.get(wset, "")
     scale = "" if as_float(source.get("scale")) == 1.0 else f"; every deviation scaled by k = {f['scale']}"
     return f"{base}{extra}{scale}."
+
+
+# --------------------------------------------------------------------------- report sections
+
+def _grid(b: SectionBuilder) -> list[str]:
+    return grid_columns(b.data.manifest, b.data.results)
+
+
+def is_stress(b: SectionBuilder) -> bool:
+    """Whether the folder holds a stress campaign: grid columns and a worst-case peak per row."""
+    return bool(_grid(b)) and "df_max" in b.data.results
+
+
+def _grid_labels(grid: list[str]) -> dict[str, str]:
+    return {c: grid_label(c) for c in grid}
+
+
+def _stress_summary(b: SectionBuilder) -> Section | None:
+    if not is_stress(b):
+        return None
+    res, grid = b.data.results, _grid(b)
+    counts = row_counts(res)
+    stable = stable_rows(res)
+    cols = grid + [c for c in ("df_max", "bound", "margin", "method", "status", "spectral_radius") if c in res]
+    blocks: list[Block | None] = [text_block(f"results.csv holds {counts.sentence()} Stable rows, worst first; "
+                                        "the unstable rows are listed in their own table below.")]
+    for controller in dict.fromkeys(res["controller"]):
+        mine = stable[stable["controller"] == controller]
+        peak = pd.to_numeric(mine["df_max"], errors="coerce")
+        mine = mine.assign(_p=peak).sort_values("_p", ascending=False, kind="mergesort", na_position="last")
+        total = int((res["controller"] == controller).sum())
+        caption = f"{controller}: {len(mine)} stable rows of its {total} (of {counts.rows} in results.csv), worst first"
+        table = tables.frame_table(mine, caption, columns=cols, max_rows=b.max_rows)
+        header = (tuple(tables.Cell(grid_label(c) if c in grid else _column_label(c)) for c in cols),)
+        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, note=table.note)))
+    if (unstable := unstable_table(res, grid)) is not None:
+        blocks.append(Block("table", unstable))
+    return make_section("summary", "Results per controller", blocks)
+
+
+def _column_label(column: str) -> str:
+    unit = metric_unit(column)
+    return f"{column} [{unit}]" if unit else column
+
+
+def _stress_heatmap(b: SectionBuilder) -> Section | None:
+    if not is_stress(b):
+        return None
+    grid = _grid(b)
+    numeric = [c for c in grid if pd.api.types.is_numeric_dtype(b.data.results[c])]
+    if len(numeric) < 2:
+        return None
+    x, y = numeric[0], numeric[1]
+    panel = numeric[2] if len(numeric) > 2 else None
+    rest = [grid_label(c) for c in grid if c not in (x, y, panel)]
+    limit = frequency_limit(b.data.manifest)
+    over = f" Each cell is the largest worst case over {', '.join(rest)}." if rest else ""
+    caption = (f"Worst peak |Δf| per {grid_label(x)} × {grid_label(y)}"
+               + (f", one panel per {grid_label(panel)} and loop." if panel else ", one panel per loop.")
+               + over + " Grey hatched cells: unstable loop, no finite worst case.")
+    fig = b.figure(figures.worstcase_heatmap_svg, b.data.results, x, y, panel, _grid_labels(grid),
+                   caption=caption, limit=limit)
+    return make_section("heatmap", "Worst case over the grid", [fig])
+
+
+def _margins(b: SectionBuilder) -> Section | None:
+    res = b.data.results
+    if is_stress(b) and "margin" in res:
+        grid = _grid(b)
+        blocks: list[Block | None] = [
+            text_block("Margin k*: the largest scale of the set's deviations (ζ → 1 ± k·|ζ − 1|) for which the worst "
+                  "|Δf| stays within the limit; k* < 1 means the set as given already exceeds it."),
+            b.figure(figures.margin_points_svg, res, grid, _grid_labels(grid),
+                     caption="Margin of every stable grid point against each grid parameter (unstable rows have "
+                             "none and are listed in the unstable table)."),
+        ]
+        return make_section("margins", "Stress margins", blocks)
+    margins = b.data.margins
+    if margins is None or margins.empty:
+        return None
+    blocks = [
+        text_block("Margin: the largest scale of the disturbance budget that keeps |Δf| within the limit."),
+        Block("table", tables.frame_table(margins, "Margins", max_rows=b.max_rows,
+                                          units={c: metric_unit(c) for c in margins.columns})),
+    ]
+    return make_section("margins", "Stress margins", blocks)
+
+
+for _name, _make, _position in (("stress-summary", _stress_summary, 100), ("heatmap", _stress_heatmap, 110),
+                                ("margins", _margins, 120)):
+    register_section(_name, _make, _position)

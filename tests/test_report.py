@@ -253,7 +253,7 @@ def test_reports_imports_no_computing_package():
 def test_public_api_matches_all():
     from reports import headline, robustness, stress, tidy, units
 
-    for mod in (reports, reports.html, reports.sections, figures, tables, reports.campaign, reports._paths, headline,
+    for mod in (reports, reports.html, reports.sections, reports.paper, figures, tables, reports.campaign, reports._paths, headline,
                 robustness, stress, tidy, units):
         assert all(hasattr(mod, name) for name in mod.__all__), mod.__name__
     assert "render_report" in reports.__all__
