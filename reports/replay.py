@@ -24,7 +24,7 @@ from .sections import Block, Section, SectionBuilder, make_section, register_sec
 __all__ = ["REPLAY_FILE", "peak_comparison", "replay_section", "replay_svg"]
 
 REPLAY_FILE = "replay.csv"
-"""The long table of replays beside their linear predictions (campaigns.channel_results)."""
+"""The long table of replays beside their linear predictions (campaigns.kinds.channel_results)."""
 
 _TEXT = {c: "string" for c in ("scenario", "controller", "item", "case", "output", "unit")}
 

@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from campaigns.spec_files import shipped_specs
+from campaigns.spec.spec_files import shipped_specs
 
 __all__ = ["ANDES_EXAMPLES", "ANDES_MARKS", "ANDES_MISSING", "ANDES_SKIP_REASON", "shipped_params"]
 

@@ -1,4 +1,4 @@
-"""Channels sources (campaigns.channels, campaigns.channel_results, campaigns.replay): named channels and outputs.
+"""Channels sources (campaigns.spec.channels, kinds.channel_results, kinds.replay): named channels and outputs.
 
 Independent values: the paper's set rebuilt as it was built before channels existed (the
 BudgetSet calls of the old ``worst_case_set``); the worst peak over a deviation box as the
@@ -21,8 +21,8 @@ import pytest
 
 from andes_examples import ANDES_EXAMPLES, ANDES_MISSING
 from campaigns import cli
-from campaigns.scenarios import worst_case_set
-from campaigns.sources import WorstCaseSource
+from campaigns.kinds.scenarios import worst_case_set
+from campaigns.spec.sources import WorstCaseSource
 from campaigns.spec import SpecError, load_spec, spec_to_dict, to_toml
 from worstcase import BudgetSet, JointSet, PeriodGrid
 
@@ -110,7 +110,7 @@ def _spec(folder: Path, outputs='["df_1"]', replay="", extra="") -> Path:
 
 
 def _old_paper_set(src: WorstCaseSource, k: float) -> JointSet:
-    """The paper's set exactly as campaigns.scenarios built it before channels sources."""
+    """The paper's set exactly as campaigns.kinds.scenarios built it before channels sources."""
     grid = PeriodGrid(t0=src.t0, horizon=src.set_horizon, tau=src.tau)
     z = src.zetas(k)
     out = []
@@ -255,7 +255,7 @@ def test_without_andes_an_andes_example_exits_2_with_the_install_hint(tmp_path, 
 def test_an_andes_case_whose_power_flow_fails_is_one_line(monkeypatch):
     import andes
 
-    from campaigns.plant_spec import PlantSpec
+    from campaigns.spec.plant_spec import PlantSpec
 
     load = andes.load
 
@@ -296,7 +296,7 @@ def test_a_grid_varies_the_scale_of_every_channel_and_coupling(tmp_path):
 
 
 def test_the_default_lp_budget_is_the_engines():
-    from campaigns.channels import DEFAULT_LP_BUDGET
+    from campaigns.spec.channels import DEFAULT_LP_BUDGET
     from worstcase import LP_BUDGET
 
     assert DEFAULT_LP_BUDGET == LP_BUDGET
@@ -314,3 +314,10 @@ def test_show_results_carries_channel_and_output_names(tmp_path, capsys):
     assert case["disturbance"]["dP_b"] == channels[channels.channel == "dP_b"].deviation.tolist()
     assert case["disturbance"]["period_start_s"] == [1.0 + 0.5 * p for p in range(8)]
     assert set(case["replay"]) == {"df_1"} and len(case["replay"]["df_1"]["t"]) == 601
+
+
+def test_the_report_states_the_replay_difference(tmp_path):
+    out = _run(tmp_path, replay='replay = "grid3:replay"')
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "Replay in the source simulator" in html and "The largest difference in peak is" in html
+    assert "linear_peak" in html and "t_diff_s" in html

@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from campaigns import interrupts
+from campaigns.store import interrupts
 
 
 @pytest.fixture()

@@ -13,7 +13,8 @@ import pytest
 
 from andes_examples import ANDES_EXAMPLES, shipped_params
 from campaigns import cli
-from campaigns.scenarios import plan
+from campaigns.kinds.scenarios import plan
+from _specs import PAPER_CONTROLLERS
 from campaigns.spec import (
     PAPER_TABLE_NAMES,
     CampaignSpec,
@@ -28,7 +29,7 @@ from campaigns.spec import (
     to_toml,
 )
 
-BASE = """\
+BASE = ("""\
 [campaign]
 name = "bad"
 kind = "sweep"
@@ -36,18 +37,7 @@ kind = "sweep"
 [plant]
 preset = "APPENDIX_A_LFC"
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "step"
 type = "steps"
@@ -55,7 +45,7 @@ dP_L = 0.133
 
 [grid]
 plant.H = [1.0, 2.0]
-"""
+""")
 
 PAPER = """\
 [campaign]
@@ -229,7 +219,7 @@ def test_scenario_ids_hash_resolved_values():
 
 
 def test_table3_budgets_match_table3_module():
-    from campaigns.table3 import TABLE3_TESTS
+    from campaigns.kinds.table3 import TABLE3_TESTS
 
     budgets = table3_budgets()
     assert list(budgets) == [t.test for t in TABLE3_TESTS] == [f"test{i}" for i in range(1, 17)]
@@ -261,9 +251,9 @@ def test_specs_are_frozen():
     assert not hasattr(spec, "__dict__")  # slotted
 
 
-@pytest.mark.parametrize("module", ["campaigns", "campaigns.spec", "campaigns.scenarios", "campaigns.runner",
-                                    "campaigns.store", "campaigns.executors", "campaigns.stress",
-                                    "campaigns.registry", "campaigns.cli", "campaigns.outputs"])
+@pytest.mark.parametrize("module", ["campaigns", "campaigns.spec", "campaigns.kinds.scenarios", "campaigns.runner",
+                                    "campaigns.store", "campaigns.executors", "campaigns.kinds.stress",
+                                    "campaigns.registry", "campaigns.cli", "campaigns.store.outputs"])
 def test_public_names_exist(module):
     import importlib
 
