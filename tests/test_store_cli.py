@@ -492,7 +492,7 @@ def test_ctrl_c_while_the_forkserver_imports_is_one_line_and_exit_130(slow, tmp_
 
 
 def test_ctrl_c_during_the_swap_says_the_new_results_are_in_place(small, tmp_path, capsys, monkeypatch):
-    from campaigns import store as store_module
+    from campaigns.store import folder as store_module
 
     out = tmp_path / "out"
     assert _run(small, out) == 0
