@@ -173,7 +173,8 @@ def test_a_box_worst_case_over_named_channels_is_the_closed_form(tmp_path, outpu
     assert rows.value[0] == pytest.approx(expected, rel=1e-9, abs=1e-12)
     assert rows.bound[0] >= rows.value[0] * (1 - 1e-12)
     results = pd.read_csv(out / "results.csv")
-    assert results.output[0] == output and results.peak[0] == pytest.approx(expected, rel=1e-9)
+    assert results.output[0] == output and results.unit[0] == unit
+    assert results.worst[0] == pytest.approx(expected, rel=1e-9) and results.worst_bound[0] >= results.worst[0]
     channels = pd.read_csv(out / "worst_channels.csv")
     assert sorted(set(channels.channel)) == ["dP_a", "dP_b"]
     assert dict(zip(channels.channel, channels.unit)) == {"dP_a": "p.u.", "dP_b": "unit not given"}

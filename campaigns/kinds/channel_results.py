@@ -1,8 +1,8 @@
 """Worst cases of channels sources: their results row, their long tables, and the replay.
 
 A channels source (:class:`~campaigns.spec.channels.ChannelWorstCase`) gives one row of
-``results.csv`` per controller (the worst value over its outputs, the output that attains
-it, the certificate) and three long tables beside it, whatever the number of channels and
+``results.csv`` per controller (``worst``: the worst value over its outputs, ``output``: the
+output that attains it, ``unit``: its unit, ``worst_bound``: the certificate) and three long tables beside it, whatever the number of channels and
 outputs:
 
 * ``worst_outputs.csv`` — ``scenario, controller, item, case, output, unit, value, bound``:
@@ -53,8 +53,8 @@ def worst_over_channels(loop, item, columns: tuple[str, str]):
                     lp_budget=src.lp_budget or None)
     value_col, bound_col = columns
     row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
-           "output": str(wc.output), "method": str(wc.method), "status": str(wc.status),
-           "solve_s": float(wc.solve_time)}
+           "output": str(wc.output), "unit": _unit_of(item.scenario.plant)(str(wc.output)),
+           "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
     frames = {f"{item.id}-outputs": pd.DataFrame(list(wc.by_output), columns=["output", "value", "bound"]),
               f"{item.id}-channels": wc.to_frame().rename(columns={"deviation_pu": "deviation"})}
     if src.replay is not None:

@@ -426,8 +426,13 @@ def _worst_columns(src: WorstCaseSource | InputWorstCase | ChannelWorstCase) -> 
     The peak keeps ``df_max`` (PV/load sets, |Δf| [Hz]) or ``peak`` (an input's set) and
     ``bound``; any other objective is named by the registry (``df_nadir``, ``rocof_max``; an
     input's set: the objective's name), its certificate ``<column>_bound``, so a column
-    always carries one unit.
+    always carries one unit. A channels source's outputs have units of their own: its
+    columns are ``worst`` (the peak) or ``worst_<objective>`` and ``<column>_bound``, and the
+    row's ``unit`` column names the unit of its worst output.
     """
+    if isinstance(src, ChannelWorstCase):
+        column = "worst" if src.objective == "peak" else f"worst_{src.objective}"
+        return column, f"{column}_bound"
     if src.objective == "peak":
         return ("df_max" if isinstance(src, WorstCaseSource) else "peak"), "bound"
     from worstcase import objective
