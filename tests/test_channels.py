@@ -322,3 +322,60 @@ def test_the_report_states_the_replay_difference(tmp_path):
     html = (out / "report.html").read_text(encoding="utf-8")
     assert "Replay in the source simulator" in html and "The largest difference in peak is" in html
     assert "linear_peak" in html and "t_diff_s" in html
+
+
+PAPER_AS_CHANNELS = '''
+[campaign]
+name = "paper_as_channels"
+kind = "sweep"
+
+[plant]
+preset = "APPENDIX_A_LFC"
+
+[loop]
+dt = 0.001
+horizon = 30.0
+
+[[controllers]]
+name = "Integral"
+type = "integral"
+K_i = 0.2
+
+[[sources]]
+name = "paper"
+type = "worstcase"
+set = "ramp"
+budget = "test3"
+ramp_pv = 0.0165
+
+[[sources]]
+name = "named"
+type = "channels"
+outputs = ["df"]
+
+[sources.channels.dP_pv]
+set = "ramp"
+forecast = 0.165
+zeta_l = 0.7
+zeta_u = 1.3
+ramp = 0.0165
+
+[sources.channels.dP_L]
+set = "budget"
+forecast = 0.333
+zeta_l = 0.9
+zeta_u = 1.1
+'''
+
+
+def test_the_paper_worst_case_written_as_named_channels_is_the_same_number(tmp_path):
+    # Table 3 test 3 with the PV ramp limit, once as the paper's source and once as channels on
+    # the preset LFC loop: the same set, so the same LP search and the same bits.
+    path = tmp_path / "spec.toml"
+    path.write_text(PAPER_AS_CHANNELS, encoding="utf-8")
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    rows = pd.read_csv(out / "results.csv").set_index("case")
+    assert rows.loc["named", "worst"] == rows.loc["paper", "df_max"]
+    assert rows.loc["named", "worst_bound"] == rows.loc["paper", "bound"]
+    assert rows.loc["named", "output"] == "df" and rows.loc["named", "unit"] == "Hz"
