@@ -52,6 +52,7 @@ from typing import ClassVar
 from .values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, integer,
                       label, nonnegative, number, on_dt_grid, optional, string, table_of)
 from .user_models import UNIT_NOT_GIVEN, import_function, load_plant_model
+from .worst_checks import check_periods, worst_objective
 
 __all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "DEFAULT_LP_BUDGET", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
            "check_channel_source", "parse_channel_source"]
@@ -322,8 +323,6 @@ class ChannelWorstCase:
                                        "set_horizon", "scale", "replay", "lp_budget")
 
     def __post_init__(self) -> None:
-        from .sources import check_periods, worst_objective
-
         label("name", self.name)
         object.__setattr__(self, "objective", worst_objective(self.objective))
         if not self.channels:

@@ -10,10 +10,10 @@ from typing import ClassVar
 from .values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
                       optional, positive, string)
 from .channels import ChannelSet, ChannelWorstCase, parse_channel_source
+from .worst_checks import check_periods, worst_objective
 
 __all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "ChannelWorstCase", "InputWorstCase",
-           "NoiseSource", "Source", "StepSource", "WorstCaseSource", "check_periods", "parse_source", "table3_budgets",
-           "worst_objective"]
+           "NoiseSource", "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets"]
 
 WORSTCASE_SETS = ("box", "budget", "ramp", "tv")
 """Worst-case sets: box only; box + budget (the paper's set); + ramp limit; + total-variation budget."""
@@ -139,19 +139,6 @@ class NoiseSource:
 
 
 ZETAS = ("zeta_l_pv", "zeta_u_pv", "zeta_l_load", "zeta_u_load")
-
-
-def check_periods(src) -> None:
-    """Check a worst-case source's periods in place: tau, set_horizon, scale > 0, t0 >= 0, whole periods from t0 to
-    set_horizon (shared by every worst-case source)."""
-    for k in ("tau", "set_horizon", "scale"):
-        object.__setattr__(src, k, positive(k, getattr(src, k)))
-    object.__setattr__(src, "t0", nonnegative("t0", src.t0))
-    if src.set_horizon <= src.t0:
-        raise SpecError(f"must be > t0={src.t0!r}", key="set_horizon", value=src.set_horizon)
-    ratio = (src.set_horizon - src.t0) / src.tau
-    if abs(ratio - round(ratio)) > 1e-9 * ratio:
-        raise SpecError(f"must divide set_horizon - t0 = {src.set_horizon - src.t0!r}", key="tau", value=src.tau)
 
 
 @dataclass(frozen=True, slots=True)
@@ -370,15 +357,6 @@ class InputWorstCase:
 
     def with_value(self, key: str, value: object):
         return replace(self, **{key: value})
-
-
-def worst_objective(value: object) -> str:
-    """The registered peak-type objective ``value`` names (see :mod:`worstcase.objectives`)."""
-    if value == "peak":
-        return "peak"  # the default needs no registry (worstcase imports cvxpy)
-    from worstcase.objectives import peak_type_names
-
-    return choice("objective", value, peak_type_names())
 
 
 Source = StepSource | NoiseSource | WorstCaseSource | InputWorstCase | ChannelWorstCase
