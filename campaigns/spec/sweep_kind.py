@@ -275,7 +275,7 @@ def _check_model_loops(spec) -> None:
                         value=spec.plant.model)
     for design in designs({c.name: c for c in spec.controllers}) or [Design(CLOSED_LOOP_ROW, None)]:
         try:
-            loop = closed_loop(spec.plant, dt, spec.loop.delay, design)
+            closed_loop(spec.plant, dt, spec.loop.delay, design)
         except ControllerError as exc:
             raise SpecError(str(exc), key="plant.model", value=spec.plant.model) from None
 
