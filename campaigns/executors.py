@@ -1,7 +1,7 @@
 """Executors: where chunks run. In process, local worker processes, or Dask distributed.
 
 All three take the same tasks and return the same results: a chunk's rows depend only on the
-chunk (see :mod:`campaigns.scenarios`), so the executor only changes how fast and where.
+chunk (see :mod:`campaigns.kinds.scenarios`), so the executor only changes how fast and where.
 Every process that runs a task runs BLAS with :data:`~campaigns.threads.BLAS_THREADS` threads
 (parallelism is across workers, as Dask's nanny does it; see :mod:`campaigns.threads`), so a
 chunk is computed with the same kernels, to the last bit, whichever pool runs it.
@@ -140,7 +140,7 @@ class ProcessExecutor(Executor):
             raise ExecutorError(f"workers={workers!r}: must be an integer >= 1")
         self.workers = workers
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["campaigns._quiet_forkserver", "campaigns.scenarios"])
+        ctx.set_forkserver_preload(["campaigns._quiet_forkserver", "campaigns.kinds.scenarios"])
         _start_forkserver_deaf_to_ctrl_c()
         self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker)
 

@@ -38,6 +38,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from plants.registry import Registry
+
 __all__ = [
     "LimitError", "ClipForm", "LimitElement", "Saturation", "RateLimit", "Deadband", "Backlash", "EnergyLimit",
     "LIMIT_TYPES", "register_limit", "limit_type",
@@ -261,7 +263,7 @@ class EnergyLimit(LimitElement):
         return ClipForm(float(self.lower) / dt, float(self.upper) / dt, beta=-1.0 / dt, carry_y=dt, carry_s=1.0)
 
 
-LIMIT_TYPES: dict[str, type[LimitElement]] = {}
+LIMIT_TYPES: Registry[type[LimitElement]] = Registry("limit type", LimitError)
 """Registered limit elements by ``kind`` (the ``type`` of a spec's limit)."""
 
 
@@ -277,10 +279,11 @@ def register_limit(cls: type[LimitElement]) -> type[LimitElement]:
         raise LimitError(f"register_limit: cls={cls!r} must subclass LimitElement")
     if not (isinstance(cls.kind, str) and cls.kind):
         raise LimitError(f"register_limit: {cls.__name__}.kind={cls.kind!r} must be a non-empty string")
-    if LIMIT_TYPES.get(cls.kind, cls) is not cls:
+    if LIMIT_TYPES.get(cls.kind) is cls:
+        return cls
+    if cls.kind in LIMIT_TYPES:
         raise LimitError(f"register_limit: kind={cls.kind!r} is already {LIMIT_TYPES[cls.kind].__name__}")
-    LIMIT_TYPES[cls.kind] = cls
-    return cls
+    return LIMIT_TYPES.register(cls.kind, cls)
 
 
 def limit_type(kind: str) -> type[LimitElement]:
@@ -294,7 +297,7 @@ def limit_type(kind: str) -> type[LimitElement]:
     try:
         return LIMIT_TYPES[kind]
     except (KeyError, TypeError):
-        raise LimitError(f"limit type={kind!r} is not one of {sorted(LIMIT_TYPES)}") from None
+        raise LimitError(f"limit type={kind!r} is not one of {sorted(LIMIT_TYPES)}{LIMIT_TYPES.hint(kind)}") from None
 
 
 for _cls in (Saturation, RateLimit, Deadband, Backlash, EnergyLimit):

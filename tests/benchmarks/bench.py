@@ -51,8 +51,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from campaigns.paper import PAPER_SETTINGS
-from campaigns.table3 import TABLE3_TESTS, Table3Test, table3_sets
+from campaigns.kinds.paper import PAPER_SETTINGS
+from campaigns.kinds.table3 import TABLE3_TESTS, Table3Test, table3_sets
 from campaigns.threads import loaded_blas_threads, pin_blas_threads
 from controllers import (
     ClosedLoop,
