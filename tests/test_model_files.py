@@ -63,6 +63,8 @@ def test_the_shipped_example_names_its_package_files():
 
     files = dict(resolve_spec("pv_diesel_battery").plant.files)
     root = Path(__file__).resolve().parents[1]
-    # The example imports plants (this project: covered by the code version), not another module of examples/.
-    assert files == {rel: hashlib.sha256((root / rel).read_bytes()).hexdigest()
-                     for rel in ("examples/__init__.py", "examples/pv_diesel_battery.py")}
+    # The model lives in the package examples/, which counts as a whole (every .py file in it: what the model
+    # could import relatively); plants is this project, covered by the code version.
+    package = sorted(p.relative_to(root).as_posix() for p in (root / "examples").rglob("*.py"))
+    assert "examples/pv_diesel_battery.py" in package
+    assert files == {rel: hashlib.sha256((root / rel).read_bytes()).hexdigest() for rel in package}

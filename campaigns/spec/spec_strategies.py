@@ -35,6 +35,7 @@ from .loop_spec import LoopSpec
 from .settings import PaperSettings
 from .sources import SOURCE_TYPES, WORSTCASE_SETS
 from .spec_files import campaign_keys, top_keys
+from .values import MIN_MAGNITUDE
 
 __all__ = ["SPEC_DEFECTS", "BrokenSpec", "broken_campaign_specs", "campaign_specs", "spec_toml"]
 
@@ -45,6 +46,12 @@ _texts = st.text(st.characters(blacklist_categories=("Cs",)), max_size=30)
 _LFC_METRICS = plant_type("lfc").metrics
 _PAPER_TABLES = PAPER_TABLE_NAMES
 _WC_SETS = WORSTCASE_SETS
+
+
+
+def spec_floats(lo: float, hi: float) -> SearchStrategy[float]:
+    """Floats in [lo, hi] as a spec may hold them: 0 or of magnitude >= MIN_MAGNITUDE (no subnormals)."""
+    return st.floats(lo, hi).map(lambda x: 0.0 if abs(x) < MIN_MAGNITUDE else x)
 
 
 def _on(k: int, dt: float) -> float:
@@ -61,10 +68,10 @@ def _loop_table(draw, dt_choices=(0.01, 0.005, 0.002, 0.001)) -> dict:
 
 @st.composite
 def _controllers(draw) -> list[dict]:
-    out = [{"name": "Integral", "type": "integral", "K_i": draw(st.floats(0.01, 1.0))}]
+    out = [{"name": "Integral", "type": "integral", "K_i": draw(spec_floats(0.01, 1.0))}]
     if draw(st.booleans()):
         out.append({"name": "DOBC", "type": "dobc", "base": "Integral", "q_order": draw(st.integers(3, 5)),
-                    "q_lambda": draw(st.floats(0.005, 0.1))})
+                    "q_lambda": draw(spec_floats(0.005, 0.1))})
     return out
 
 
@@ -80,14 +87,14 @@ def _worstcase_source(draw, loop: dict) -> dict:
     if draw(st.booleans()):
         src["budget"] = f"test{draw(st.integers(1, 16))}"
     else:
-        d_pv, d_l = draw(st.floats(0.0, 0.5)), draw(st.floats(0.0, 0.5))
+        d_pv, d_l = draw(spec_floats(0.0, 0.5)), draw(spec_floats(0.0, 0.5))
         src |= {"zeta_l_pv": 1 - d_pv, "zeta_u_pv": 1 + d_pv, "zeta_l_load": 1 - d_l, "zeta_u_load": 1 + d_l}
     if src["set"] == "ramp":
-        src["ramp_pv"] = draw(st.floats(0.0, 1.0))
+        src["ramp_pv"] = draw(spec_floats(0.0, 1.0))
     if src["set"] == "tv":
-        src["tv_load"] = draw(st.floats(0.0, 1.0))
+        src["tv_load"] = draw(spec_floats(0.0, 1.0))
     if draw(st.booleans()):
-        src["scale"] = draw(st.floats(0.1, 3.0))
+        src["scale"] = draw(spec_floats(0.1, 3.0))
     return src
 
 
@@ -96,13 +103,13 @@ def _step_source(draw, loop: dict) -> dict:
     # t_step < 1 s <= loop.horizon
     src = {"name": "steps", "type": "steps", "t_step": _on(draw(st.integers(0, 9)), 0.1)}
     for key in draw(st.lists(st.sampled_from(("dP_pv", "dP_L")), min_size=1, max_size=2, unique=True)):
-        src[key] = draw(st.floats(-0.2, 0.2))
+        src[key] = draw(spec_floats(-0.2, 0.2))
     return src
 
 
 @st.composite
 def _noise_source(draw, loop: dict) -> dict:
-    return {"name": "noise", "type": "noise", "input": "dP_L", "power": draw(st.floats(0.0, 1e-6)),
+    return {"name": "noise", "type": "noise", "input": "dP_L", "power": draw(spec_floats(0.0, 1e-6)),
             "sample_time": _on(draw(st.integers(1, 5)), loop["dt"]), "seed": draw(st.integers(0, 2**31 - 1)),
             "replicates": draw(st.integers(1, 3)), "t_step": 0.5, "dP_L": 0.1}
 
@@ -120,7 +127,7 @@ def _sweep_doc(draw, kind: str) -> dict:
     }
     for key in draw(st.lists(st.sampled_from(tuple(LFC_RANGES)), max_size=2, unique=True)):
         lo, hi = LFC_RANGES[key]
-        doc["plant"][key] = draw(st.floats(lo, hi))
+        doc["plant"][key] = draw(spec_floats(lo, hi))
     makers = {"steps": _step_source, "noise": _noise_source, "worstcase": _worstcase_source}
     chosen = draw(st.lists(st.sampled_from(tuple(makers)), min_size=1, max_size=3, unique=True))
     if kind == "stress" and "worstcase" not in chosen:
@@ -128,12 +135,12 @@ def _sweep_doc(draw, kind: str) -> dict:
     doc["sources"] = [draw(makers[m](loop)) for m in chosen]
     grid: dict = {}
     if draw(st.booleans()):
-        grid["plant"] = {"H": draw(st.lists(st.floats(0.5, 10.0), min_size=1, max_size=3, unique=True))}
+        grid["plant"] = {"H": draw(st.lists(spec_floats(0.5, 10.0), min_size=1, max_size=3, unique=True))}
     if draw(st.booleans()):
         grid["loop"] = {"delay": sorted({_on(k, loop["dt"]) for k in draw(st.lists(st.integers(0, 5), min_size=1,
                                                                                     max_size=3))})}
     if len(ctrls) > 1 and draw(st.booleans()):
-        grid["controllers"] = {"DOBC": {"q_lambda": draw(st.lists(st.floats(0.005, 0.1), min_size=1, max_size=3,
+        grid["controllers"] = {"DOBC": {"q_lambda": draw(st.lists(spec_floats(0.005, 0.1), min_size=1, max_size=3,
                                                                   unique=True))}}
     if grid:
         doc["grid"] = grid
@@ -143,7 +150,7 @@ def _sweep_doc(draw, kind: str) -> dict:
         doc["output"] = {"chunk_size": draw(st.integers(1, 64)), "traces": draw(st.booleans()),
                          "trace_every": draw(st.sampled_from((0.01, 0.05, 0.1)))}
     if kind == "stress":
-        doc["stress"] = {"limit": draw(st.floats(0.05, 5.0))}
+        doc["stress"] = {"limit": draw(spec_floats(0.05, 5.0))}
     return doc
 
 
@@ -153,9 +160,9 @@ def _paper_doc(draw) -> dict:
                               "tables": draw(st.lists(st.sampled_from(_PAPER_TABLES), min_size=1, unique=True))}}
     settings: dict = {}
     if draw(st.booleans()):
-        settings["K_i"] = draw(st.floats(0.05, 1.0))
+        settings["K_i"] = draw(spec_floats(0.05, 1.0))
     if draw(st.booleans()):
-        settings["lfc"] = {"H": draw(st.floats(0.5, 10.0))}
+        settings["lfc"] = {"H": draw(spec_floats(0.5, 10.0))}
     if draw(st.booleans()):
         doc["campaign"]["seed"] = draw(st.integers(0, 2**31 - 1))
     doc["settings"] = settings
@@ -438,7 +445,7 @@ def _broken(draw, doc: dict, defect: str) -> BrokenSpec:
         doc.setdefault("grid", {}).setdefault("plant", {})["H"] = []
         key, detail = "H", "grid.plant.H = []"
     elif defect == "bad_budget":
-        d = draw(st.floats(0.01, 0.5))
+        d = draw(spec_floats(0.01, 0.5))
         doc["sources"].append({"name": "worst_bad", "type": "worstcase", "set": "box", "zeta_l_pv": 1 + d,
                                "zeta_u_pv": 1 + 2 * d, "zeta_l_load": 1.0, "zeta_u_load": 1.1, "tau": 0.1,
                                "t0": 1.0, "set_horizon": 2.0})
