@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from andes_examples import ANDES_EXAMPLES, shipped_params
 from campaigns import cli
 from campaigns.kinds.scenarios import plan
 from _specs import PAPER_CONTROLLERS
@@ -153,7 +154,7 @@ def test_installed_command_prints_no_traceback(tmp_path):
                         "did you mean 'q_lambda'?\n")
 
 
-@pytest.mark.parametrize("name", sorted(shipped_specs()))
+@pytest.mark.parametrize("name", shipped_params(sorted(shipped_specs())))
 def test_shipped_spec_round_trips_through_toml(name):
     spec = resolve_spec(name)
     text = to_toml(spec_to_dict(spec))
@@ -163,9 +164,12 @@ def test_shipped_spec_round_trips_through_toml(name):
 
 
 def test_shipped_campaigns_are_the_expected_set():
-    specs = {n: resolve_spec(n) for n in shipped_specs()}
-    assert set(specs) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress", "sweep", "avr_reference",
-                          "pv_diesel_battery", "tune", "tune_tv"}
+    # The ANDES examples resolve only with ANDES installed (tests/test_channels.py checks them).
+    specs = {n: resolve_spec(n) for n in shipped_specs() if n not in ANDES_EXAMPLES}
+    assert set(specs) | set(ANDES_EXAMPLES) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress",
+                                                "sweep", "avr_reference", "pv_diesel_battery", "tune", "tune_tv",
+                                                *ANDES_EXAMPLES}
+    assert set(ANDES_EXAMPLES) == {"kundur_two_area", "ieee39"}
     assert specs["sweep"].kind == "sweep"
     assert specs["paper"].tables == PAPER_TABLE_NAMES
     for name in ("table1", "table2", "table3", "table4", "lab"):

@@ -61,8 +61,10 @@ from ..spec.values import SpecError
 from ..spec.campaign_spec import CampaignSpec
 from ..spec.loop_spec import LoopSpec
 from ..spec.plant_spec import PlantSpec
-from ..spec.sources import InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
+from ..spec.channels import joint_set
+from ..spec.sources import ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
 from ..spec.designs import CLOSED_LOOP_ROW, Design, closed_loop, designs
+from .channel_results import worst_over_channels
 from .margins import margin
 
 __all__ = [
@@ -395,23 +397,9 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
     ζ → 1 ± k·|ζ − 1|, ramp and total-variation limits × k. The set of deviations is then
     k·S, so the worst peak is k times the worst peak over S (see :mod:`campaigns.kinds.margins`).
     """
-    # worstcase pulls in cvxpy: imported only where a worst case is actually computed.
-    from worstcase import BudgetSet, JointSet, PeriodGrid
-
+    # The paper's set is one instance of the channels' sets: dP_pv and dP_L, no coupling.
     k = source.scale if scale is None else scale
-    grid = PeriodGrid(t0=source.t0, horizon=source.set_horizon, tau=source.tau)
-    z = source.zetas(k)
-    channels = []
-    for ch, name, f in (("pv", "dP_pv", source.forecast_pv), ("load", "dP_L", source.forecast_load)):
-        lo, hi = z[f"zeta_l_{ch}"], z[f"zeta_u_{ch}"]
-        if source.set == "box":
-            channels.append(BudgetSet(name, grid, forecast=f, p_min=lo * f, p_max=hi * f))
-            continue
-        ramp, tv = getattr(source, f"ramp_{ch}"), getattr(source, f"tv_{ch}")
-        channels.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
-                                        ramp=None if ramp is None else k * ramp,
-                                        total_variation=None if tv is None else k * tv))
-    return JointSet(tuple(channels))
+    return joint_set(source.channel_sets(), tau=source.tau, t0=source.t0, set_horizon=source.set_horizon, scale=k)
 
 
 def input_worst_case_set(source: InputWorstCase, scale: float | None = None):
@@ -432,14 +420,19 @@ def input_worst_case_set(source: InputWorstCase, scale: float | None = None):
                                      p_max=p_max, ramp=ramp),))
 
 
-def _worst_columns(src: WorstCaseSource | InputWorstCase) -> tuple[str, str]:
+def _worst_columns(src: WorstCaseSource | InputWorstCase | ChannelWorstCase) -> tuple[str, str]:
     """Result columns of a worst-case source's value and certificate.
 
     The peak keeps ``df_max`` (PV/load sets, |Δf| [Hz]) or ``peak`` (an input's set) and
     ``bound``; any other objective is named by the registry (``df_nadir``, ``rocof_max``; an
     input's set: the objective's name), its certificate ``<column>_bound``, so a column
-    always carries one unit.
+    always carries one unit. A channels source's outputs have units of their own: its
+    columns are ``worst`` (the peak) or ``worst_<objective>`` and ``<column>_bound``, and the
+    row's ``unit`` column names the unit of its worst output.
     """
+    if isinstance(src, ChannelWorstCase):
+        column = "worst" if src.objective == "peak" else f"worst_{src.objective}"
+        return column, f"{column}_bound"
     if src.objective == "peak":
         return ("df_max" if isinstance(src, WorstCaseSource) else "peak"), "bound"
     from worstcase import objective
@@ -454,17 +447,22 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
     src = item.scenario.source
     horizon = item.scenario.loop.horizon
     pv_load = isinstance(src, WorstCaseSource)
-    joint, output = (worst_case_set(src), "df") if pv_load else (input_worst_case_set(src), src.output)
-    wc = worst_case(loop, joint, src.objective, output=output, horizon=horizon)
-    value_col, bound_col = _worst_columns(src)
-    row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
-           "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
+    traces = {}
+    if isinstance(src, ChannelWorstCase):
+        row, wc, traces = worst_over_channels(loop, item, _worst_columns(src))
+        outputs = src.outputs
+    else:
+        joint, output = (worst_case_set(src), "df") if pv_load else (input_worst_case_set(src), src.output)
+        wc = worst_case(loop, joint, src.objective, output=output, horizon=horizon)
+        value_col, bound_col = _worst_columns(src)
+        row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
+               "method": str(wc.method), "status": str(wc.status), "solve_s": float(wc.solve_time)}
+        outputs = (output,)
     if ctx.limit is not None and pv_load and src.objective == "peak":
         row["margin"] = margin(wc.value, ctx.limit, src.scale)
-    traces = {}
     if ctx.traces:
-        r = simulate(loop, wc.inputs, horizon, (output,))
-        cols = {f"{item.design.name}:{output}": r[output][0]}
+        r = simulate(loop, wc.inputs, horizon, outputs)
+        cols = {f"{item.design.name}:{o}": r[o][0] for o in outputs}
         for name, pc in wc.inputs.items():
             cols[f"{item.design.name}:{name}"] = pc.samples(loop.dt, r.t.size)[0]
         traces[item.id] = trace_frame(r.t, ctx.trace_every, loop.dt, cols)
@@ -477,7 +475,7 @@ def describe_row(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> 
     src = s.source
     row = {"campaign": ctx.campaign, "case": src.name, "scenario": s.id, "controller": item.design.name,
            "seq": item.seq, "item": item.id, "source": src.type,
-           "set": src.set if isinstance(src, (WorstCaseSource, InputWorstCase)) else (
+           "set": src.set if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)) else (
                "step" if isinstance(src, StepSource) else "noise"),
            "delay": s.loop.delay}
     row.update(dict(item.labels))
@@ -493,7 +491,7 @@ def describe_row(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> 
 
 def _nan_metrics(item: Item, ctx: ChunkContext) -> dict:
     src = item.scenario.source
-    if isinstance(src, (WorstCaseSource, InputWorstCase)):
+    if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)):
         out = {k: math.nan for k in (*_worst_columns(src), "peak_time", "solve_s")}
         out |= {"method": "", "status": "unstable"}
         if ctx.limit is not None and isinstance(src, WorstCaseSource) and src.objective == "peak":
@@ -525,7 +523,7 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
             batches: dict[tuple, list[Item]] = {}
             for it in members:
                 src = it.scenario.source
-                if isinstance(src, (WorstCaseSource, InputWorstCase)):
+                if isinstance(src, (WorstCaseSource, InputWorstCase, ChannelWorstCase)):
                     metrics[it.id], tr = _worst(loop, it, ctx)
                     traces.update(tr)
                     continue

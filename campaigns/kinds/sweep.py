@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from .channel_results import channel_tables
 from .costs import SECONDS_PER_ROW, item_seconds, sweep_estimate
 from ..spec.values import SpecError
 from ..store import StoreError, order_columns
@@ -52,6 +53,9 @@ class SweepKind(CampaignKind):
         store.write_table("results.csv", results)
         files = ["results.csv"]
         for name, frame in self.extra_tables(spec, results).items():
+            store.write_table(name, frame)
+            files.append(name)
+        for name, frame in channel_tables(plan.detail, store).items():
             store.write_table(name, frame)
             files.append(name)
         if spec.output.traces:

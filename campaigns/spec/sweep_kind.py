@@ -15,13 +15,15 @@ from controllers import ControllerError, FilterOrderError
 
 from .values import SpecError, array_of_tables, build, check_keys, choice, hint, on_dt_grid, table_of
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
+from .channels import check_channel_source
 from .controller_spec import parse_controller
 from .designs import CLOSED_LOOP_ROW, Design, closed_loop, designs
 from .grid import check_grid_path, parse_grid
 from .kind_spec import KindSpec, register_kind_spec
 from .loop_spec import parse_loop
 from .plant_spec import PLANT_PRESETS, PlantSpec, parse_plant
-from .sources import ZETAS, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource, parse_source
+from .sources import (ZETAS, ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource,
+                      parse_source)
 from .user_models import load_plant_model
 
 __all__ = ["SWEEP_TABLES", "StressKindSpec", "SweepKindSpec"]
@@ -181,6 +183,12 @@ class SweepKindSpec(KindSpec):
                 if s.set_horizon > spec.loop.horizon:
                     raise SpecError(f"must be <= loop.horizon={spec.loop.horizon!r}", key=f"{key}.set_horizon",
                                     value=s.set_horizon)
+            if isinstance(s, ChannelWorstCase):
+                check_channel_source(s, spec, ptype, key)
+                continue
+            if spec.plant.model is not None and "df" not in ptype.outputs:
+                raise SpecError(f"analyses df, which this model does not have (outputs {', '.join(ptype.outputs)}); "
+                                "use a type='channels' source naming its outputs", key=f"{key}.type", value=s.type)
             if isinstance(s, InputWorstCase):
                 if s.input not in inputs:
                     raise SpecError(f"is not an input of the {ptype.name} loop; {hint(s.input, inputs)}",
@@ -248,6 +256,8 @@ def _plant_dict(plant: PlantSpec) -> dict[str, Any]:
 
 
 def _source_dict(s: Source) -> dict[str, Any]:
+    if isinstance(s, ChannelWorstCase):
+        return s.to_dict()
     d: dict[str, Any] = {"name": s.name, "type": s.type}
     for f in fields(s):
         if f.name in ("name", "amplitudes"):
