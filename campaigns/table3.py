@@ -10,35 +10,48 @@ For each test (a pair of PV and load budgets) and each loop (DOBC, Integral):
     the same with a PV ramp limit (``PaperSettings.pv_ramp``);
 ``tv``
     the same with a total-variation budget of ``tv_swings`` full swings per channel;
-``budget``
+``sum_budget``
     per-period bounds wider than the budget (PV in [0, ζᵘ P_f], load in [ζˡ P_f, 2 P_f])
-    with the paper's ζ on the sums, so that the budget constraint binds.
+    with the paper's ζ on the sums (Eqs. 17–18), so that the budget constraint binds.
 
 Box rows are solved twice, closed form and LP, and must agree to 1e-6 relative.
+
+The horizon caveat: a worst case that peaks in the set's last period may still grow with a
+longer horizon. Such rows are solved again over the doubled horizon (``peak_long_hz`` at
+``long_horizon_s``), and every box row carries the horizon-free ceiling
+``l1_bound_hz`` = Σ over channels of the largest |deviation| × the ℓ1 norm of the loop's
+impulse response (:func:`worstcase.peak_gain`, certified upper bound): it bounds the worst
+case over any horizon and any period ≥ dt, so it sits above the τ-held value by the cost of
+holding each value for τ.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 import pandas as pd
 
 from controllers import PiecewiseConstant, simulate
-from worstcase import BudgetSet, JointSet, PeriodGrid, WorstCase, worst_peak
+from worstcase import BudgetSet, JointSet, PeriodGrid, WorstCase, peak_gain, worst_peak
 
 from .paper import PAPER_SETTINGS, PaperSettings, TableOutput, lfc_controllers
 from .paper_tables import TableParts
 from .reference import Tolerance, compare, paper_tables
 
-__all__ = ["Table3Test", "TABLE3_TESTS", "TABLE3_PARTS", "SETS", "BUDGET_COLUMNS", "table3", "table3_part",
-           "merge_table3", "table3_sets", "AgreementError"]
+__all__ = ["Table3Test", "TABLE3_TESTS", "TABLE3_PARTS", "SETS", "BUDGET_COLUMNS", "HORIZON_COLUMNS",
+           "LONG_HORIZON_FACTOR", "table3", "table3_part", "merge_table3", "table3_sets", "AgreementError"]
 
-SETS = ("step", "box", "ramp", "tv", "budget")
+SETS = ("step", "box", "ramp", "tv", "sum_budget")
 BUDGET_COLUMNS = ("zeta_l_pv", "zeta_u_pv", "zeta_l_load", "zeta_u_load")
 """The test's budget bounds [p.u. of the forecast], repeated on each of its ``worstcase.csv`` rows."""
 _LP_AGREEMENT = 1e-6
+LONG_HORIZON_FACTOR = 2.0
+"""A worst case peaking in the last period is solved again over this many times the set horizon."""
+HORIZON_COLUMNS = ("peak_long_hz", "t_peak_long_s", "long_horizon_s", "l1_bound_hz")
+"""``worstcase.csv`` columns of the horizon caveat (see the module docstring) [Hz, s, s, Hz]."""
 
 
 class AgreementError(RuntimeError):
@@ -88,7 +101,36 @@ def table3_sets(test: Table3Test, s: PaperSettings = PAPER_SETTINGS) -> dict[str
             BudgetSet.paper("dP_L", grid, fl, test.zeta_l_load, test.zeta_u_load, p_min=test.zeta_l_load * fl,
                             p_max=s.budget_load_max * fl))
     return {"box": JointSet(pair()), "ramp": JointSet(pair(ramp=s.pv_ramp)), "tv": JointSet(tv),
-            "budget": JointSet(wide)}
+            "sum_budget": JointSet(wide)}
+
+
+def _long_settings(s: PaperSettings) -> PaperSettings:
+    """The settings with the set horizon stretched by :data:`LONG_HORIZON_FACTOR` (the simulation too)."""
+    long = LONG_HORIZON_FACTOR * s.wc_horizon
+    return replace(s, wc_horizon=long, lfc_horizon=max(s.lfc_horizon, long))
+
+
+@lru_cache(maxsize=8)
+def _l1_gains(settings: PaperSettings, controller: str) -> dict[str, float]:
+    """Certified ℓ1 norm [Hz/p.u.] of each disturbance channel → Δf of one loop (once per process)."""
+    loop = lfc_controllers(settings)[controller]
+    return {ch: peak_gain(loop, ch, "df").bound for ch in ("dP_pv", "dP_L")}
+
+
+def _horizon_columns(test: Table3Test, controller: str, set_name: str, wc: WorstCase, loop,
+                     s: PaperSettings) -> dict:
+    """The horizon caveat of one worst case (see the module docstring); empty when it does not apply."""
+    out: dict = {}
+    if wc.t_peak >= s.wc_horizon - s.wc_tau:
+        joint = table3_sets(test, _long_settings(s))[set_name]
+        long = worst_peak(loop, joint, "df", lp_budget=s.wc_lp_budget)
+        out |= {"peak_long_hz": long.value, "t_peak_long_s": long.t_peak, "long_horizon_s": joint.grid.horizon}
+    if set_name == "box":
+        gains = _l1_gains(s, controller)
+        amp = {"dP_pv": max(abs(test.zeta_l_pv - 1), abs(test.zeta_u_pv - 1)) * s.pv_forecast,
+               "dP_L": max(abs(test.zeta_l_load - 1), abs(test.zeta_u_load - 1)) * s.load_forecast}
+        out["l1_bound_hz"] = sum(amp[ch] * gains[ch] for ch in gains)
+    return out
 
 
 def _step_peaks(loop, tests, s: PaperSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -165,6 +207,7 @@ def table3_part(settings: PaperSettings, test: Table3Test, tests: tuple[Table3Te
                                          f"lp={lp.value!r} (rel={rel:.2e} > {_LP_AGREEMENT})")
                 extra = {"lp_peak_hz": lp.value, "lp_solve_s": lp.solve_time, "lp_n_solved": lp.n_solved,
                          "lp_rel_diff": rel}
+            extra |= _horizon_columns(test, controller, set_name, wc, loop, settings)
             rows.append(_row(test.test, controller, set_name, wc, **extra))
             trajectories.append(_long_trajectory(test.test, controller, set_name, wc, grid))
             out.traces[f"worstcase_{test.test}_{controller}_{set_name}"] = _trace(wc, loop, settings)
