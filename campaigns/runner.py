@@ -76,16 +76,28 @@ def flat_parameters(doc: dict, prefix: str = "") -> dict[str, object]:
     return out
 
 
-def _write_long_results(store: Store) -> dict[str, str]:
+def _signal_units(spec) -> dict[str, str]:
+    """Unit of each signal of the spec's plant, from its record (a user model's declared units);
+    ``"output"`` names the analysed output. Empty for a campaign without a ``[plant]`` (paper)."""
+    plant = getattr(spec, "plant", None)
+    if plant is None:
+        return {}
+    record = plant.plant_type()
+    return {**dict(record.units), "output": record.output}
+
+
+def _write_long_results(store: Store, signals: dict[str, str]) -> dict[str, str]:
     """Write ``results_long.csv`` (one row per scenario, controller, metric); return the column units.
 
     ``results.csv`` is read back as the report reads it, so both show the same rows and units.
+    The indices' unit follows the analysed output's unit in ``signals`` (:func:`_signal_units`).
     """
-    from reports import column_units, load_campaign, results_long
+    from reports import UNIT_NOT_GIVEN, column_units, load_campaign, results_long
 
     results = load_campaign(store.folder).results
-    store.write_table(LONG_RESULTS, results_long(results))
-    return {col: unit for col, unit in column_units(results).items() if unit}
+    unit = signals.get(signals["output"], UNIT_NOT_GIVEN) if "output" in signals else None
+    store.write_table(LONG_RESULTS, results_long(results, signal_unit=unit))
+    return {col: u for col, u in column_units(results, signal_unit=unit).items() if u}
 
 
 def _reporter(progress: Progress | None) -> Callable[[int, int, float, float, bool], None]:
@@ -197,7 +209,10 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
                 raise exc.in_file(spec.origin) from None  # a worker found it: name the spec file too
             raise
         files = handler.finish(spec, p, store)
-        manifest["units"] = _write_long_results(store)
+        signals = _signal_units(spec)
+        manifest["units"] = _write_long_results(store, signals)
+        if signals:
+            manifest["signal_units"] = signals
         files = (*files, LONG_RESULTS)
         manifest.update(status="complete", finished=now_iso(), wall_s=round(time.perf_counter() - t0, 3),
                         rows=total if handler.unit == "rows" else None, chunks=computed + len(done),

@@ -475,6 +475,12 @@ def worst_case_set(source: WorstCaseSource, scale: float | None = None):
         if source.set == "box":
             channels.append(BudgetSet(name, grid, forecast=f, p_min=lo * f, p_max=hi * f))
             continue
+        if source.set == "sum_budget":
+            # Table 3's sum_budget set: wider per-period bounds, so that the budget on the sums binds.
+            top = 1.0 + k * (source.load_max - 1.0) if ch == "load" else hi
+            channels.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
+                                            p_min=(lo if ch == "load" else 1.0 - k) * f, p_max=top * f))
+            continue
         ramp, tv = getattr(source, f"ramp_{ch}"), getattr(source, f"tv_{ch}")
         channels.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
                                         ramp=None if ramp is None else k * ramp,

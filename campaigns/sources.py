@@ -10,11 +10,30 @@ from ._values import (SpecError, build, check_keys, choice, entry_prefix, intege
                       optional, positive, string)
 from .reference import paper_tables
 
-__all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "InputWorstCase", "NoiseSource",
-           "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets"]
+__all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "RENAMED_SETS", "InputWorstCase",
+           "NoiseSource", "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets", "set_choice"]
 
-WORSTCASE_SETS = ("box", "budget", "ramp", "tv")
-"""Worst-case sets: box only; box + budget (the paper's set); + ramp limit; + total-variation budget."""
+WORSTCASE_SETS = ("box", "sum_budget", "ramp", "tv")
+"""Worst-case sets, named as in Table 3 and every report: ``box`` (each period within the budget
+bounds, so the budget on the sums holds too); ``sum_budget`` (the paper's budget ζ on the sums,
+Eqs. 17–18, with wider per-period bounds so that it binds); ``ramp`` and ``tv`` (the box plus a ramp
+limit or a total-variation budget)."""
+
+RENAMED_SETS: dict[str, dict[str, str]] = {
+    "worstcase": {"budget": "box"},
+    "worstcase_input": {"budget": "sum_budget"},
+}
+"""Set names refused since the one vocabulary, per source type: old name → the name of the same set.
+A PV/load ``budget`` was Table 3's box; an input's ``budget`` was its sum budget."""
+
+
+def set_choice(source_type: str, value: object, options: tuple[str, ...]) -> str:
+    """The ``set`` key of a worst-case source; an old name is refused with the new name as the hint."""
+    new = RENAMED_SETS.get(source_type, {}).get(str(value))
+    if new is not None:
+        raise SpecError(f"set {value!r} was renamed: use set = {new!r} (the same set; sets are named as in "
+                        "Table 3: box, sum_budget, ramp, tv)", key="set", value=value)
+    return choice("set", value, options)
 
 P_F_PV = 0.165
 """PV forecast [p.u.] implied by Table 3's printed steps (docs/reproduction.md)."""
@@ -151,10 +170,12 @@ def _check_periods(src) -> None:
 class WorstCaseSource:
     """Exact worst case of the peak |Δf| over a polyhedral PV/load set (LFC only).
 
-    The set of each channel is the paper's: forecast P_f, box ζˡ·P_f ≤ P ≤ ζᵘ·P_f per period
-    and (except ``set = "box"``) the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ, optionally tightened by a ramp
-    limit (``set = "ramp"``) or a total-variation budget (``set = "tv"``). ``scale`` k scales
-    every deviation limit about the forecast (ζ → 1 ± k·|ζ − 1|, ramp and TV × k).
+    The set of each channel is the paper's, named as in Table 3: forecast P_f, box
+    ζˡ·P_f ≤ P ≤ ζᵘ·P_f per period (``set = "box"``; the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ then holds),
+    tightened by a ramp limit (``"ramp"``) or a total-variation budget (``"tv"``); or the
+    paper's budget on the sums with wider per-period bounds, PV in [0, ζᵘ·P_f] and load in
+    [ζˡ·P_f, ``load_max``·P_f] (``"sum_budget"``, Eqs. 17–18). ``scale`` k scales every
+    deviation limit about the forecast (ζ → 1 ± k·|ζ − 1|, ramp and TV × k).
 
     Attributes
     ----------
@@ -174,6 +195,9 @@ class WorstCaseSource:
         Ramp limits [p.u./s] (``set = "ramp"``).
     tv_pv, tv_load : float or None
         Total-variation budgets [p.u.] (``set = "tv"``).
+    load_max : float
+        Upper per-period load bound of ``set = "sum_budget"`` [× forecast] (the paper's
+        campaigns: ``PaperSettings.budget_load_max``).
     scale : float
         Deviation scale k [-] (1 = the set as given).
     objective : str
@@ -183,7 +207,7 @@ class WorstCaseSource:
     """
 
     name: str = "worstcase"
-    set: str = "budget"
+    set: str = "box"
     budget: str | None = None
     zeta_l_pv: float | None = None
     zeta_u_pv: float | None = None
@@ -198,18 +222,19 @@ class WorstCaseSource:
     ramp_load: float | None = None
     tv_pv: float | None = None
     tv_load: float | None = None
+    load_max: float = 2.0
     scale: float = 1.0
     objective: str = "peak"
 
     type: ClassVar[str] = "worstcase"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "set", "budget", *ZETAS, "forecast_pv", "forecast_load",
                                        "tau", "t0", "set_horizon", "ramp_pv", "ramp_load", "tv_pv", "tv_load",
-                                       "scale", "objective")
+                                       "load_max", "scale", "objective")
 
     def __post_init__(self) -> None:
         label("name", self.name)
         object.__setattr__(self, "objective", worst_objective(self.objective))
-        choice("set", self.set, WORSTCASE_SETS)
+        set_choice(self.type, self.set, WORSTCASE_SETS)
         if self.budget is not None:
             budgets = table3_budgets()
             choice("budget", self.budget, tuple(budgets))
@@ -232,6 +257,10 @@ class WorstCaseSource:
                                 key=f"zeta_l_{ch}", value=lo)
         for k in ("forecast_pv", "forecast_load"):
             object.__setattr__(self, k, positive(k, getattr(self, k)))
+        object.__setattr__(self, "load_max", number("load_max", self.load_max))
+        if self.load_max < self.zeta_u_load:
+            raise SpecError(f"must be at least zeta_u_load={self.zeta_u_load!r} (the per-period bound holds the budget)",
+                            key="load_max", value=self.load_max)
         _check_periods(self)
         for k in ("ramp_pv", "ramp_load", "tv_pv", "tv_load"):
             object.__setattr__(self, k, optional(nonnegative, k, getattr(self, k)))
@@ -265,8 +294,8 @@ class InputWorstCase:
     For any plant: e.g. the AVR's reference voltage ``V_ref`` with output ``dVt`` (V_t − V_ref).
     The set is the paper's construction on one channel: the input is piecewise constant on
     periods τ from t0 to set_horizon, inside the box ζˡ·level ≤ v ≤ ζᵘ·level per period
-    (``set = "box"``), plus the budget ζˡ ≤ Σv/Σlevel ≤ ζᵘ (``"budget"``), plus a ramp limit
-    (``"ramp"``). ``scale`` k scales the deviation limits about the level (ζ → 1 ± k·|ζ − 1|).
+    (``set = "box"``), plus the budget ζˡ ≤ Σv/Σlevel ≤ ζᵘ (``"sum_budget"``, binding when the box
+    bounds ``box_l``, ``box_u`` are wider), plus a ramp limit (``"ramp"``). ``scale`` k scales the deviation limits about the level (ζ → 1 ± k·|ζ − 1|).
 
     Attributes
     ----------
@@ -277,7 +306,7 @@ class InputWorstCase:
     output : str
         The loop output whose peak |·| is maximised (e.g. ``dVt`` [p.u.]).
     set : str
-        ``"box"``, ``"budget"`` or ``"ramp"``.
+        ``"box"``, ``"sum_budget"`` or ``"ramp"`` (named as in Table 3).
     level : float
         The nominal value of the input over the set [input unit] (the forecast; ≠ 0).
     zeta_l, zeta_u : float
@@ -299,7 +328,7 @@ class InputWorstCase:
     name: str = "worstcase_input"
     input: str = ""
     output: str = ""
-    set: str = "budget"
+    set: str = "sum_budget"
     level: float = 1.0
     zeta_l: float = 0.9
     zeta_u: float = 1.1
@@ -316,7 +345,7 @@ class InputWorstCase:
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "input", "output", "set", "level", "zeta_l", "zeta_u", "box_l",
                                        "box_u", "ramp",
                                        "tau", "t0", "set_horizon", "scale", "objective")
-    SETS: ClassVar[tuple[str, ...]] = ("box", "budget", "ramp")
+    SETS: ClassVar[tuple[str, ...]] = ("box", "sum_budget", "ramp")
 
     def __post_init__(self) -> None:
         label("name", self.name)
@@ -324,7 +353,7 @@ class InputWorstCase:
         for key in ("input", "output"):
             if not string(key, getattr(self, key)):
                 raise SpecError("is required (a loop signal name)", key=key, value=getattr(self, key))
-        choice("set", self.set, self.SETS)
+        set_choice(self.type, self.set, self.SETS)
         object.__setattr__(self, "level", number("level", self.level))
         if self.level == 0:
             raise SpecError("must be non-zero (the box is zeta * level)", key="level", value=self.level)

@@ -280,7 +280,7 @@ def _nominal(model: str, nominal: str | None, params: dict, base_dir: str, fn, s
     return _clean_tf(ct.tf(g))
 
 
-def _model_type(system: ct.StateSpace, nominal) -> PlantType:
+def _model_type(system: ct.StateSpace, nominal, units: dict[str, str]) -> PlantType:
     closed = "u" not in system.input_labels
     inputs = tuple(i for i in system.input_labels if i != "u")
 
@@ -295,7 +295,18 @@ def _model_type(system: ct.StateSpace, nominal) -> PlantType:
         return DOBC(QFilter(order, lam), nominal)
 
     outputs = tuple(o for o in system.output_labels if o != "y") + (() if closed else ("u",))
-    return PlantType("model", dict, {}, inputs, "df", 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed)
+    return PlantType("model", dict, {}, inputs, "df", 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed,
+                     units=units)
+
+
+def _declared_units(fn, signals: dict[str, str]) -> dict[str, str]:
+    """The units a model function declares (its ``units`` attribute: signal → unit, in the model's
+    own or the harness's names), in harness names; empty when it declares none."""
+    declared = getattr(fn, "units", None)
+    if not isinstance(declared, dict):
+        return {}
+    harness = {own: mine for mine, own in signals.items()}
+    return {harness.get(str(k), str(k)): str(v) for k, v in declared.items()}
 
 
 @lru_cache(maxsize=32)
@@ -331,7 +342,7 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
     signature += file_signature(tuple(paths[n_model:]))
     if nom is not None and relative_degree(nom) < 0:
         raise SpecError("the DOBC nominal model is improper", key="nominal", value=nominal or model)
-    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files), tuple(paths), signature)
+    return LoadedModel(system, nom, _model_type(system, nom, _declared_units(fn, dict(signals))), model_file_hashes(files), tuple(paths), signature)
 
 
 _GENERATION: dict[tuple, int] = {}

@@ -64,6 +64,9 @@ class PlantType:
         True for a model that is already a closed loop: ``loop`` ignores the controllers.
     metrics : tuple of str
         Metrics of step and noise rows (default by ``tracking``).
+    units : mapping of str to str
+        Unit of each input and output signal (``{"df": "Hz", "dP_L": "p.u."}``); the report
+        labels every value by it and says "unit not given" for a signal left out.
     """
 
     name: str
@@ -81,6 +84,7 @@ class PlantType:
     outputs: tuple[str, ...] = ()
     closed: bool = False
     metrics: tuple[str, ...] = field(default=())
+    units: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.inputs:
@@ -145,9 +149,14 @@ def _avr(params, base, dobc, *, delay, dt, structure=None):
 # Loop defaults are the paper's (campaigns.PaperSettings: dt, lfc/avr/lab horizons).
 register_plant(PlantType("lfc", LFCParameters, {"APPENDIX_A_LFC": APPENDIX_A_LFC}, ("dP_pv", "dP_L"), "df",
                          1e-3, 30.0, _lfc, lfc_dobc,
-                         outputs=("df", "u", "dP_DG", "dP_pv_inj", "d_actual")))
+                         outputs=("df", "u", "dP_DG", "dP_pv_inj", "d_actual"),
+                         units={"df": "Hz", "dP_pv": "p.u.", "dP_L": "p.u.", "u": "p.u.", "dP_DG": "p.u.",
+                                "dP_pv_inj": "p.u.", "d_actual": "p.u."}))
 register_plant(PlantType("avr", AVRParameters, {"APPENDIX_A_AVR": APPENDIX_A_AVR}, ("V_ref",), "Vt",
                          1e-3, 10.0, _avr, avr_dobc, tracking="Vs", base_types=("pid",),
-                         structures=("feedforward", "observer"), outputs=("Vt", "Vs", "u", "e", "dVt")))
+                         structures=("feedforward", "observer"), outputs=("Vt", "Vs", "u", "e", "dVt"),
+                         # The paper gives V_ref and V_S in p.u. (Sec. 2, Fig. 3).
+                         units={"V_ref": "p.u.", "Vt": "p.u.", "Vs": "p.u.", "u": "p.u.", "e": "p.u.",
+                                "dVt": "p.u."}))
 register_plant(PlantType("lab", LabParameters, {"PAPER_LAB": PAPER_LAB}, ("d",), "y_out",
                          1e-4, 10.0, _lab, lab_dobc, outputs=("y_out", "u", "d_actual")))

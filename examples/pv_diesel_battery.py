@@ -32,7 +32,7 @@ Use
 ``examples/pv_diesel_battery.toml`` loads :func:`microgrid` with
 ``model = "examples.pv_diesel_battery:microgrid"`` and closes its control input ``u`` with
 the paper's integral controller and DOBC (whose nominal model is :func:`nominal`, attached
-as ``microgrid.nominal``).
+as ``microgrid.nominal``; the signals' units are ``microgrid.units``).
 """
 
 from __future__ import annotations
@@ -97,3 +97,5 @@ def nominal(H: float = APPENDIX_A_LFC.H, D: float = APPENDIX_A_LFC.D, R: float =
 
 
 microgrid.nominal = nominal
+# The units of the model's own signals: the report labels every value by them.
+microgrid.units = {"freq": "Hz", "P_solar": "p.u.", "P_load": "p.u.", "P_battery": "p.u.", "u": "p.u."}

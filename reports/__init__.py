@@ -9,6 +9,7 @@ from .campaign import CampaignData, ReportInputError, load_campaign
 from .headline import Headline, build_headline
 from .html import REPORT_NAME, render_report
 from .tidy import column_units, results_long, worstcase_document
+from .units import UNIT_NOT_GIVEN
 
 __all__ = [
     "render_report",
@@ -24,4 +25,5 @@ __all__ = [
     "safe_child",
     "safe_name",
     "UnsafePathError",
+    "UNIT_NOT_GIVEN",
 ]

@@ -56,7 +56,7 @@ METRIC_COLUMNS: tuple[str, ...] = (
 )
 
 #: Disturbance sets of the worst-case analysis, in display order (step first).
-WORSTCASE_SETS: tuple[str, ...] = ("step", "box", "ramp", "tv", "budget")
+WORSTCASE_SETS: tuple[str, ...] = ("step", "box", "ramp", "tv", "sum_budget")
 
 # Columns of these tables are read as text so "1" and "hw" stay labels, and a
 # verdict or reason is never turned into a number or NaN by type inference.

@@ -69,7 +69,7 @@ PALETTE: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00
 
 #: One colour per disturbance set, the same in every figure (the step is black: it is the reference).
 SET_COLORS: dict[str, str] = {"step": "#000000", "box": "#D55E00", "ramp": "#E69F00", "tv": "#009E73",
-                              "budget": "#0072B2"}
+                              "sum_budget": "#0072B2"}
 
 # Controllers that appear in the paper keep one colour across all figures.
 _KNOWN_CONTROLLERS = {"Integral": PALETTE[0], "DOBC": PALETTE[1]}

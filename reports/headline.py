@@ -9,6 +9,7 @@ and what fails.  Any other campaign: counts and the worst row per controller.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,11 +17,13 @@ from typing import Any
 import pandas as pd
 
 from .campaign import CampaignData
-from .robustness import (as_float, certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon,
-                         set_sentences, worst_per_set)
-from .stress import (frequency_limit, grid_columns, limit_verdicts, row_counts, source_set_sentence,
-                     stable_rows, worst_source)
+from .robustness import (as_float, certificate, fmt, horizon_caveat, horizon_verdict, ordered_sets,
+                         peak_at_horizon_end, set_horizon, set_sentences, worst_per_set)
+from .stress import (frequency_limit, grid_columns, limit_table, limit_verdicts, point_name, row_counts,
+                     source_set_sentence, stable_rows, worst_source)
 from .tables import Cell, Row, Table, verdict_class
+from .tune_summary import read_tune, tune_lead
+from .units import SIGNAL_NAMES, manifest_unit
 
 __all__ = ["Headline", "build_headline", "headline_table"]
 
@@ -63,27 +66,52 @@ def headline_table(best: pd.DataFrame, horizon: tuple[float | None, float | None
     Returns
     -------
     Table
+        A worst case peaking in the last period shows its value over the doubled horizon
+        beside it (``peak_long_hz``), and whether the two agree to 1 %.
     """
     body = []
+    long_col = "peak_long_hz" in best.columns
     for controller in dict.fromkeys(best["controller"]):
         mine = best[best["controller"] == controller]
         for i, rec in enumerate(mine.to_dict("records")):
             cert = certificate(rec)
-            if peak_at_horizon_end(rec.get("t_peak_s"), *horizon):
-                cert += f"; peak at t = {fmt(rec['t_peak_s'])} s, the horizon end"
+            if caveat := horizon_caveat(rec, *horizon):
+                cert += f"; {caveat}"
             ratio = as_float(rec["ratio"])
             cells = [Cell(str(controller), rowspan=len(mine))] if i == 0 else []
             cells += [Cell(str(rec["set"])), Cell(str(rec["test"])),
-                      Cell(fmt(rec["step_hz"]), numeric=True), Cell(fmt(rec["peak_hz"]), numeric=True),
-                      Cell("—" if ratio is None else f"×{ratio:.3g}", numeric=True), Cell(cert)]
+                      Cell(fmt(rec["step_hz"]), numeric=True), Cell(fmt(rec["peak_hz"]), numeric=True)]
+            if long_col:
+                at_end = peak_at_horizon_end(rec.get("t_peak_s"), *horizon)
+                cells.append(Cell(fmt(rec.get("peak_long_hz")) if at_end else "not at the end", numeric=at_end))
+            cells += [Cell("—" if ratio is None else f"×{ratio:.3g}", numeric=True), Cell(cert)]
             body.append(Row(tuple(cells)))
-    header = (tuple(Cell(t) for t in ("loop", "set", "test", "paper's step [Hz]", "worst case [Hz]",
-                                      "worst / step", "certificate")),)
-    caption = "Peak |Δf|: the paper's step vs. the exact worst case inside each set (largest test per set)"
-    return Table(caption, header, tuple(body), css="headline")
+    end = fmt(2 * horizon[0]) if horizon[0] is not None else "2×"
+    labels = ("loop", "set", "test", "paper's step [Hz]", "worst case [Hz]",
+              *((f"over {end} s [Hz]",) if long_col else ()), "worst / step", "certificate")
+    caption = ("Peak |Δf|: the paper's step vs. the exact worst case inside each set (largest test per set)"
+               + ("; a peak in the horizon's last period beside its value over the doubled horizon" if long_col else ""))
+    return Table(caption, (tuple(Cell(t) for t in labels),), tuple(body), css="headline",
+                 source="worstcase.csv")
 
 
-def _lead(best: pd.DataFrame) -> list[str]:
+def _exact_clause(rec: Mapping[str, Any], horizon: tuple[float | None, float | None]) -> str:
+    """"exact over the paper's 20 s" only when the horizon caveat is answered (see
+    :func:`reports.robustness.horizon_verdict`)."""
+    verdict = horizon_verdict(rec, *horizon)
+    end = fmt(horizon[0])
+    if verdict is None:
+        return f"; it peaks at the end of the {end} s horizon and may still grow with a longer one"
+    if not verdict:
+        return (f"; it peaks at the end of the {end} s horizon and grows to {fmt(rec.get('peak_long_hz'))} Hz "
+                f"over {fmt(rec.get('long_horizon_s'))} s")
+    if peak_at_horizon_end(rec.get("t_peak_s"), *horizon):
+        return (f"; exact over the paper's {end} s, and within 1 % of its value over "
+                f"{fmt(rec.get('long_horizon_s'))} s ({fmt(rec.get('peak_long_hz'))} Hz)")
+    return f"; exact over the paper's {end} s (its peak, at {fmt(rec.get('t_peak_s'))} s, is inside the horizon)"
+
+
+def _lead(best: pd.DataFrame, horizon: tuple[float | None, float | None]) -> list[str]:
     out = []
     for controller in dict.fromkeys(best["controller"]):
         mine = best[best["controller"] == controller]
@@ -91,8 +119,8 @@ def _lead(best: pd.DataFrame) -> list[str]:
         rec = (pick if not pick.empty else mine).iloc[0]
         ratio = as_float(rec["ratio"])
         times = f", ×{ratio:.3g} the {fmt(rec['step_hz'])} Hz of the paper's step" if ratio is not None else ""
-        out.append(f"{controller}: worst case {fmt(rec['peak_hz'])} Hz inside the paper's own {rec['set']} set "
-                   f"of {rec['test']}{times}.")
+        out.append(f"{controller}: worst peak |Δf| {fmt(rec['peak_hz'])} Hz inside the paper's own {rec['set']} set "
+                   f"of {rec['test']}{times}{_exact_clause(rec, horizon)}.")
     return out
 
 
@@ -128,18 +156,61 @@ def _counts_note(results: pd.DataFrame) -> str:
     return f"results.csv: {row_counts(results).sentence()}"
 
 
-def _worst_rows(results: pd.DataFrame) -> list[str]:
-    if "df_max" not in results:
-        return []
-    out = []
+#: Value columns of a sweep's rows, in order of preference: the worst |Δf| of a PV/load set or
+#: a step, the worst |output| of an input's set.
+_VALUE_COLUMNS = ("df_max", "peak")
+
+
+def _value_column(results: pd.DataFrame) -> str | None:
+    return next((c for c in _VALUE_COLUMNS if c in results and pd.to_numeric(results[c], errors="coerce").notna().any()),
+                None)
+
+
+def _quantity(results: pd.DataFrame, column: str) -> str:
+    """What a value column measures: ``peak |Δf|``, or ``peak |ΔV_t|`` for an input set's ``output``."""
+    if column == "peak" and "output" in results:
+        outputs = [o for o in dict.fromkeys(results["output"].dropna().astype(str)) if o]
+        names = [SIGNAL_NAMES.get(o, o) for o in outputs]
+        return f"peak |{', '.join(names)}|" if names else "peak"
+    return "peak |Δf|"
+
+
+def _worst_rows(data: CampaignData) -> tuple[list[str], Table | None]:
+    """Per controller, the worst row named by its grid values (or case and set), with its unit."""
+    results = data.results
+    column = _value_column(results)
+    if column is None:
+        return [], None
+    unit = manifest_unit(data.manifest, column)
+    grid = grid_columns(data.manifest, results)
     rows = stable_rows(results)
+    quantity = _quantity(results, column)
+    lead, body = [], []
     for controller in dict.fromkeys(results["controller"]):
-        peak = pd.to_numeric(rows[rows["controller"] == controller]["df_max"], errors="coerce")
-        if peak.notna().any():
-            rec = rows.loc[peak.idxmax()]
-            out.append(f"{controller}: largest peak |Δf| {fmt(peak.max())} Hz, scenario {rec['scenario']}"
-                       f" (case {rec['case']}).")
-    return out
+        peak = pd.to_numeric(rows[rows["controller"] == controller][column], errors="coerce")
+        if not peak.notna().any():
+            continue
+        rec = rows.loc[peak.idxmax()]
+        where = point_name(rec, grid)
+        bound = as_float(rec.get("bound"))
+        cert = "" if bound is None else (f", exact (certified bound {fmt(bound)} {unit})" if math.isclose(
+            bound, float(peak.max()), rel_tol=1e-4) else f", certified bound {fmt(bound)} {unit}")
+        lead.append(f"{controller}: largest {quantity} {fmt(peak.max())} {unit} at {where}{cert}.")
+        body.append(Row((Cell(str(controller)), Cell(where), Cell(fmt(peak.max()), numeric=True),
+                         Cell(fmt(bound), numeric=bound is not None))))
+    header = (tuple(Cell(t) for t in ("loop", "worst row", f"{quantity} [{unit}]", f"certified bound [{unit}]")),)
+    table = Table(f"The worst row of each loop ({quantity} [{unit}])", header, tuple(body), css="headline",
+                  source="results.csv") if body else None
+    return lead, table
+
+
+def _set_where(data: CampaignData, source: str) -> str:
+    """``the box set of Table 3 test16``: a tune source in words, from the manifest parameters."""
+    params = data.manifest.get("parameters") if isinstance(data.manifest.get("parameters"), Mapping) else {}
+    wset, budget = params.get(f"sources.{source}.set"), params.get(f"sources.{source}.budget")
+    if wset is None:
+        return f"source {source}"
+    return f"the {wset} set" + (f" of Table 3 {budget}" if budget else f" of source {source}")
 
 
 def build_headline(data: CampaignData) -> Headline:
@@ -162,18 +233,22 @@ def build_headline(data: CampaignData) -> Headline:
         horizon = set_horizon(params)
         sets = ordered_sets(wc["set"])
         sentences = _with_budgets(set_sentences(params, sets), best, wc)
-        return Headline(tuple(_lead(best)), headline_table(best, horizon),
+        return Headline(tuple(_lead(best, horizon)), headline_table(best, horizon),
                         tuple((s, sentences[s]) for s in sets), tuple(_paper_note(data.paper)))
     results = data.results
-    limit = frequency_limit(data.manifest)
     notes = (_counts_note(results),) if not results.empty else ()
+    if (tune := read_tune(data)) is not None:
+        where = str((tune.summary.get("best") or {}).get("where", "")).removeprefix("source=")
+        return Headline(tuple(tune_lead(tune, _set_where(data, where) if where else "")), None, (), notes)
+    limit = frequency_limit(data.manifest)
     if limit is not None and "df_max" in results and not results.empty:
         grid = grid_columns(data.manifest, results)
         source = worst_source(params)
         sets = () if source is None else ((str(source.get("set", "")), source_set_sentence(source)),)
         lead = (f"Limit |Δf| ≤ {fmt(limit)} Hz on the exact worst case of every grid point.",
                 *limit_verdicts(results, grid, limit))
-        return Headline(lead, None, sets, notes)
-    lead = tuple(_worst_rows(results)) or (f"Campaign {data.manifest.get('campaign', data.folder.name)}: "
-                                          "no peak |Δf| was recorded.",)
-    return Headline(lead, None, (), notes + tuple(_paper_note(data.paper)))
+        return Headline(lead, limit_table(results, grid, limit), sets, notes)
+    lead, table = _worst_rows(data)
+    if not lead:
+        lead = [f"Campaign {data.manifest.get('campaign', data.folder.name)}: no worst case or peak was recorded."]
+    return Headline(tuple(lead), table, (), notes + tuple(_paper_note(data.paper)))

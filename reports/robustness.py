@@ -19,6 +19,9 @@ from .campaign import WORSTCASE_SETS, natural_key
 __all__ = [
     "BOUND_RTOL",
     "HORIZON_END_PERIODS",
+    "HORIZON_RTOL",
+    "horizon_verdict",
+    "horizon_caveat",
     "SET_PARAMETERS",
     "as_float",
     "fmt",
@@ -40,6 +43,10 @@ BOUND_RTOL = 1e-4
 #: end": the worst case may still be growing, so a longer horizon could give a larger value.
 HORIZON_END_PERIODS = 1.0
 
+#: A worst case at the horizon end is "exact over its horizon and settled" when the value over
+#: the doubled horizon (``peak_long_hz``) exceeds it by at most this fraction.
+HORIZON_RTOL = 0.01
+
 #: Manifest ``parameters`` the set sentences use, with their meaning and unit.
 SET_PARAMETERS: dict[str, str] = {
     "wc_t0": "first period start [s]",
@@ -49,7 +56,7 @@ SET_PARAMETERS: dict[str, str] = {
     "load_forecast": "load forecast P_f [p.u.]",
     "pv_ramp": "PV ramp limit of the ramp set [p.u./s]",
     "tv_swings": "total-variation budget of the tv set [full swings]",
-    "budget_load_max": "upper load bound of the budget set [× forecast]",
+    "budget_load_max": "upper load bound of the sum_budget set [× forecast]",
 }
 
 
@@ -134,6 +141,54 @@ def peak_at_horizon_end(t_peak: Any, horizon: float | None, tau: float | None) -
     return t >= horizon - window
 
 
+def horizon_verdict(rec: Mapping[str, Any], horizon: float | None, tau: float | None) -> bool | None:
+    """Whether a worst case is settled within its horizon.
+
+    Parameters
+    ----------
+    rec : Mapping
+        One ``worstcase.csv`` row (``peak_hz``, ``t_peak_s`` and, for a peak in the last
+        period, ``peak_long_hz``: the worst case over the doubled horizon).
+    horizon, tau : float or None
+        Set horizon end and period [s].
+
+    Returns
+    -------
+    bool or None
+        True when the peak is not at the horizon end, or the doubled-horizon value is within
+        :data:`HORIZON_RTOL` of it; False when it grows by more; None when it peaks at the end
+        and no longer-horizon value is recorded.
+    """
+    if not peak_at_horizon_end(rec.get("t_peak_s"), horizon, tau):
+        return True
+    peak, long = as_float(rec.get("peak_hz")), as_float(rec.get("peak_long_hz"))
+    if peak is None or long is None:
+        return None
+    return long <= peak * (1 + HORIZON_RTOL)
+
+
+def horizon_caveat(rec: Mapping[str, Any], horizon: float | None, tau: float | None, unit: str = "Hz") -> str:
+    """The horizon caveat of one worst case in words ("" when it peaks before the last period).
+
+    Gives the value over the doubled horizon beside the value, says whether they agree to
+    :data:`HORIZON_RTOL`, and adds the ℓ1 ceiling (``l1_bound_hz``, any horizon) when recorded.
+    """
+    if not peak_at_horizon_end(rec.get("t_peak_s"), horizon, tau):
+        return ""
+    peak, long = as_float(rec.get("peak_hz")), as_float(rec.get("peak_long_hz"))
+    text = f"peak at t = {fmt(rec.get('t_peak_s'))} s, in the last period of the {fmt(horizon)} s horizon"
+    if long is None or peak is None:
+        return text + "; the value over a longer horizon is not recorded, so it may still grow"
+    grow = 100 * (long - peak) / peak
+    within = "within" if horizon_verdict(rec, horizon, tau) else "not within"
+    text += (f"; over {fmt(rec.get('long_horizon_s'))} s it is {fmt(long)} {unit} (+{grow:.2g} %): the "
+             f"{fmt(horizon)} s value is {within} {100 * HORIZON_RTOL:g} % of it")
+    ceiling = as_float(rec.get("l1_bound_hz"))
+    if ceiling is not None:
+        text += f"; ℓ1 ceiling for any horizon and period {fmt(ceiling)} {unit}"
+    return text
+
+
 def set_sentences(parameters: Mapping[str, Any], sets: list[str] | None = None) -> dict[str, str]:
     """One sentence per disturbance set saying what it allows, with its numbers.
 
@@ -167,7 +222,7 @@ def set_sentences(parameters: Mapping[str, Any], sets: list[str] | None = None) 
                  f"({per_period} p.u. per period, starting from the forecast)."),
         "tv": (f"the box set, with each channel's total variation Σ|P_t − P_t−1| at most "
                f"{p['tv_swings']} full swing(s) (ζᵘ − ζˡ)·P_f."),
-        "budget": (f"{window}, each period of PV anywhere in [0, ζᵘ·P_f] and of load in "
+        "sum_budget": (f"{window}, each period of PV anywhere in [0, ζᵘ·P_f] and of load in "
                    f"[ζˡ·P_f, {p['budget_load_max']}·P_f], with the paper's budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ on the sums "
                    "(Eqs. 17–18), so that the budget binds."),
     }
@@ -202,7 +257,8 @@ def worst_per_set(worstcase: pd.DataFrame) -> pd.DataFrame:
     wc = worstcase.assign(_peak=pd.to_numeric(worstcase["peak_hz"], errors="coerce"))
     steps = wc[wc["set"] == "step"].set_index(["controller", "test"])["_peak"]
     steps = steps[~steps.index.duplicated()]
-    extra = [c for c in ("bound_hz", "t_peak_s", "method", "status", "n_solved", "lp_rel_diff") if c in wc]
+    extra = [c for c in ("bound_hz", "t_peak_s", "method", "status", "n_solved", "lp_rel_diff", "peak_long_hz",
+                         "t_peak_long_s", "long_horizon_s", "l1_bound_hz") if c in wc]
     rows = []
     for controller in dict.fromkeys(wc["controller"]):
         mine = wc[(wc["controller"] == controller) & wc["_peak"].notna()]

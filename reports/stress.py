@@ -30,6 +30,9 @@ __all__ = [
     "frequency_limit",
     "row_counts",
     "limit_verdicts",
+    "limit_table",
+    "point_name",
+    "stability_columns",
     "unstable_table",
     "stable_rows",
     "worst_source",
@@ -141,8 +144,39 @@ def _short(column: str) -> str:
     return column.rsplit(".", 1)[-1]
 
 
+def _unit_of(column: str) -> str:
+    label = grid_label(column)
+    return label[label.index("[") + 1:-1] if label.endswith("]") and "[" in label else ""
+
+
 def _where(rec: Mapping[str, Any], grid: list[str]) -> str:
-    return ", ".join(f"{_short(c)} = {format_value(rec[c])}" for c in grid)
+    parts = []
+    for c in grid:
+        unit = _unit_of(c)
+        parts.append(f"{_short(c)} = {format_value(rec[c])}" + (f" {unit}" if unit and unit != "-" else ""))
+    return ", ".join(parts)
+
+
+def point_name(rec: Mapping[str, Any], grid: list[str]) -> str:
+    """A row named by its parameters, as a person reads it (never by its scenario hash).
+
+    Parameters
+    ----------
+    rec : Mapping
+        One ``results.csv`` row.
+    grid : list of str
+        Grid columns (see :func:`grid_columns`).
+
+    Returns
+    -------
+    str
+        ``"H = 2 s, D = 0.0067 p.u./Hz, delay = 0 s, budget = test16"``; without a grid the
+        case (the source's name) and its set: ``"case ref_box (box set)"``.
+    """
+    if grid:
+        return _where(rec, grid)
+    wset = str(rec.get("set", "") or "")
+    return f"case {rec.get('case', '')}" + (f" ({wset} set)" if wset and wset != "nan" else "")
 
 
 def limit_verdicts(results: pd.DataFrame, grid: list[str], limit: float) -> list[str]:
@@ -179,6 +213,53 @@ def limit_verdicts(results: pd.DataFrame, grid: list[str], limit: float) -> list
     return out
 
 
+def limit_table(results: pd.DataFrame, grid: list[str], limit: float) -> Table:
+    """Per loop: rows that pass, fail and are unstable, and the worst stable point.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        ``results.csv`` of a stress campaign.
+    grid : list of str
+        Grid columns, naming the worst point.
+    limit : float
+        The |Δf| limit [Hz].
+
+    Returns
+    -------
+    Table
+        The counts of :func:`limit_verdicts` as numbers (pass + fail + unstable = rows).
+    """
+    body = []
+    for controller in dict.fromkeys(results["controller"]):
+        mine = results[results["controller"] == controller]
+        unstable = int(mine["stable"].map(is_unstable).sum()) if "stable" in mine else 0
+        peak = pd.to_numeric(stable_rows(mine)["df_max"], errors="coerce")
+        cells = [Cell(str(controller)), Cell(str(len(mine)), numeric=True),
+                 Cell(str(int((peak <= limit).sum())), numeric=True), Cell(str(int((peak > limit).sum())), numeric=True),
+                 Cell(str(unstable), numeric=True)]
+        if peak.notna().any():
+            rec = mine.loc[peak.idxmax()]
+            cells += [Cell(fmt(peak.max()), numeric=True), Cell(_where(rec, grid))]
+        else:
+            cells += [Cell("—"), Cell("no stable row")]
+        body.append(Row(tuple(cells)))
+    header = (tuple(Cell(t) for t in ("loop", "rows", f"pass (≤ {fmt(limit)} Hz)", "fail", "unstable",
+                                      "worst |Δf| [Hz]", "worst point")),)
+    return Table(f"Per loop: grid points within the {fmt(limit)} Hz limit, over it, and unstable", header,
+                 tuple(body), css="headline", source="results.csv")
+
+
+def stability_columns(results: pd.DataFrame, grid: list[str]) -> list[str]:
+    """The grid columns that decide whether a loop is stable: those that change the loop.
+
+    A disturbance set (a ``*.budget`` column, the Table 3 test) changes the worst case but
+    never the closed loop, so unstable rows repeat once per budget; stability is a property
+    of the plant and loop columns only.
+    """
+    return [c for c in grid if not c.endswith(".budget") and not c.startswith("sources.")]
+
+
 def unstable_table(results: pd.DataFrame, grid: list[str]) -> Table | None:
     """The rows whose loop is unstable, with the spectral radius that shows it.
 
@@ -192,8 +273,9 @@ def unstable_table(results: pd.DataFrame, grid: list[str]) -> Table | None:
     Returns
     -------
     Table or None
-        ``None`` when every loop is stable.  One row per controller and grid
-        point, sorted by controller then grid values; ``spectral radius`` is
+        ``None`` when every loop is stable.  One row per controller and values of the
+        columns that decide stability (:func:`stability_columns`; the rows it folds are
+        counted), sorted by controller then grid values; ``spectral radius`` is
         that of the sampled closed loop (> 1 is unstable), "not recorded"
         when the file has no such column.
     """
@@ -202,18 +284,31 @@ def unstable_table(results: pd.DataFrame, grid: list[str]) -> Table | None:
     rows = results[results["stable"].map(is_unstable)]
     if rows.empty:
         return None
-    keys = ["controller", *grid]
-    rows = rows.iloc[sorted(range(len(rows)), key=lambda i: tuple(natural_key(str(rows[k].iloc[i])) for k in keys))]
+    decide = stability_columns(results, grid)
+    folded = [c for c in grid if c not in decide]
+    keys = ["controller", *decide]
+    groups = rows.groupby(keys, sort=False, dropna=False)
+    order = sorted(groups.groups, key=lambda k: tuple(natural_key(str(v)) for v in (k if isinstance(k, tuple) else (k,))))
     body = []
-    for rec in rows.to_dict("records"):
+    for key in order:
+        group = groups.get_group(key)
+        rec = group.iloc[0]
         radius = rec.get("spectral_radius")
-        cells = [Cell(str(rec["controller"]))] + [Cell(format_value(rec[c]), numeric=True) for c in grid]
+        cells = [Cell(str(rec["controller"]))] + [Cell(format_value(rec[c]), numeric=True) for c in decide]
         cells.append(Cell(format_value(radius, 7) if as_float(radius) is not None else "not recorded",
                           numeric=True))
+        if folded:
+            cells.append(Cell(str(len(group)), numeric=True))
         body.append(Row(tuple(cells), "unstable"))
-    header = (tuple(Cell(t) for t in ["controller", *map(grid_label, grid), "spectral radius [-]"]),)
-    caption = f"Unstable loops: {len(rows)} rows, no finite worst case (not plotted)"
-    return Table(caption, header, tuple(body), css="unstable-rows")
+    labels = ["controller", *map(grid_label, decide), "spectral radius [-]"]
+    if folded:
+        labels.append(f"rows (one per {', '.join(_short(c) for c in folded)})")
+    header = (tuple(Cell(t) for t in labels),)
+    caption = (f"Unstable loops: {len(rows)} rows, no finite worst case (not plotted)"
+               + (f"; grouped by the parameters that decide stability ({len(body)} groups: the "
+                  f"{', '.join(_short(c) for c in folded)} column changes the disturbance set, not the loop)"
+                  if folded else ""))
+    return Table(caption, header, tuple(body), css="unstable-rows", source="results.csv")
 
 
 def worst_source(parameters: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -229,10 +324,11 @@ def worst_source(parameters: Mapping[str, Any]) -> dict[str, Any] | None:
 def source_set_sentence(source: Mapping[str, Any]) -> str:
     """What a stress campaign's worst-case source allows, with its numbers.
 
-    The sets are those of ``campaigns.scenarios.worst_case_set``: ``box`` bounds
-    each period only; ``budget`` adds the paper's budget on the sums
-    (Eqs. 17–18); ``ramp`` and ``tv`` add ramp or total-variation limits to
-    the budget set.  Deviations scale by ``scale`` about the forecast.
+    The sets are those of ``campaigns.scenarios.worst_case_set``, named as in Table 3:
+    ``box`` bounds each period by the budget (the budget on the sums then holds);
+    ``sum_budget`` widens the per-period bounds and keeps the paper's budget on the
+    sums (Eqs. 17–18); ``ramp`` and ``tv`` add ramp or total-variation limits to the
+    box.  Deviations scale by ``scale`` about the forecast.
 
     Parameters
     ----------
@@ -254,8 +350,9 @@ def source_set_sentence(source: Mapping[str, Any]) -> str:
     wset = str(source.get("set", ""))
     extra = {
         "box": "",
-        "budget": ("; the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ on the sums (Eqs. 17–18), which these per-period bounds "
-                   "already imply: the same set as Table 3's box"),
+        "sum_budget": (f"; wider per-period bounds (PV in [0, ζᵘ·P_f], load in [ζˡ·P_f, "
+                       f"{fmt(source.get('load_max'))}·P_f]) with the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ on the sums "
+                       "(Eqs. 17–18): the same set as Table 3's sum_budget"),
         "ramp": (f"; the budget on the sums, and ramps of at most {f['ramp_pv']} p.u./s (PV) and "
                  f"{f['ramp_load']} p.u./s (load)"),
         "tv": (f"; the budget on the sums, and a total variation of at most {f['tv_pv']} p.u. (PV) and "

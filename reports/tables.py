@@ -104,6 +104,9 @@ class Table:
         Text shown under the table, e.g. that rows were cut.
     footnotes : tuple of str
         Numbered notes under the table (see :class:`Footnotes`).
+    source : str
+        The campaign file the rows come from (path relative to the folder, e.g.
+        ``results.csv``), linked under the table; "" for a table of no one file.
     """
 
     caption: str
@@ -112,6 +115,7 @@ class Table:
     css: str = ""
     note: str = ""
     footnotes: tuple[str, ...] = ()
+    source: str = ""
 
 
 def _is_missing(value: Any) -> bool:

@@ -57,13 +57,14 @@ def _value_columns(results: pd.DataFrame) -> list[str]:
     return out
 
 
-def _unit(metric: str, campaign: str, overrides: Mapping[str, str] | None) -> str:
+def _unit(metric: str, campaign: str, overrides: Mapping[str, str] | None, signal_unit: str | None = None) -> str:
     if metric == "stable":
         return "bool"
-    return metric_unit(metric, campaign_signal_unit(campaign), overrides)
+    return metric_unit(metric, signal_unit or campaign_signal_unit(campaign), overrides)
 
 
-def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None) -> pd.DataFrame:
+def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None,
+                 signal_unit: str | None = None) -> pd.DataFrame:
     """``results.csv`` as a tidy frame: one row per scenario, controller and metric.
 
     Parameters
@@ -74,6 +75,9 @@ def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None) 
     units : Mapping of str to str, optional
         Units that override the report's table (:mod:`reports.units`), e.g.
         the manifest's ``units``.
+    signal_unit : str, optional
+        Unit of the analysed output (from the plant or model record); the indices' units
+        follow it (ISE of a voltage in p.u.: p.u.²·s). Default: by campaign (Hz, Table 2 p.u.).
 
     Returns
     -------
@@ -106,11 +110,12 @@ def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None) 
     long = long.sort_values(["_row", "_col"], kind="mergesort").drop(columns=["_row", "_col"])
     long = long[long["value"].map(lambda v: v is not None and not (isinstance(v, float) and math.isnan(v)))]
     long["value"] = long["value"].map(float)
-    long["unit"] = [_unit(m, c, units) for m, c in zip(long["metric"], long["campaign"], strict=True)]
+    long["unit"] = [_unit(m, c, units, signal_unit) for m, c in zip(long["metric"], long["campaign"], strict=True)]
     return long[list(LONG_COLUMNS)].reset_index(drop=True)
 
 
-def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None) -> dict[str, str]:
+def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None,
+                 signal_unit: str | None = None) -> dict[str, str]:
     """Unit of every ``results.csv`` column, for a units row or the manifest.
 
     Parameters
@@ -119,6 +124,8 @@ def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None) 
         ``results.csv``.
     units : Mapping of str to str, optional
         Overrides, as for :func:`results_long`.
+    signal_unit : str, optional
+        Unit of the analysed output, as for :func:`results_long`.
 
     Returns
     -------
@@ -141,10 +148,10 @@ def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None) 
         for campaign in campaigns:
             rows = results[results["campaign"].astype(str) == campaign] if "campaign" in results else results
             if rows[col].notna().any():
-                per[campaign] = _unit(col, campaign, units)
+                per[campaign] = _unit(col, campaign, units, signal_unit)
         distinct = list(dict.fromkeys(per.values()))
         if len(distinct) <= 1:
-            out[col] = distinct[0] if distinct else _unit(col, "", units)
+            out[col] = distinct[0] if distinct else _unit(col, "", units, signal_unit)
         else:
             by_unit = {u: [c for c, v in per.items() if v == u] for u in distinct}
             out[col] = " | ".join(f"{u} ({', '.join(cs)})" for u, cs in by_unit.items())

@@ -7,8 +7,7 @@ from the campaign folder; the section is left out when ``tune.csv`` is absent.
 
 from __future__ import annotations
 
-import json
-import math
+from dataclasses import replace
 
 import matplotlib
 import numpy as np
@@ -17,32 +16,47 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from . import tables
-from ._paths import safe_child
 from .figures import RC_PARAMS, figure_to_svg
 from .html import Block, Section, _Builder, _section, _text
+from .tune_summary import read_tune, tune_lead
+from .units import UNIT_NOT_GIVEN, parameter_label, parameter_unit
 
 __all__ = ["landscape_svg", "tune_section"]
 
 _TOP_POINTS = 10
 
 
-def _read(b: _Builder, name: str) -> pd.DataFrame | None:
-    path = safe_child(b.data.folder, name)
-    return pd.read_csv(path, dtype={"origin": "string", "point": "string", "where": "string"}) if path.is_file() else None
+def _on_grid(values: pd.Series, grid: np.ndarray) -> pd.Series:
+    """Each value snapped to the grid value it equals (to rounding), NaN off the grid."""
+    idx = np.clip(np.searchsorted(grid, values.to_numpy(dtype=float)), 0, grid.size - 1)
+    near = [min((i, i - 1), key=lambda j: abs(grid[max(j, 0)] - v)) for i, v in zip(idx, values)]
+    snapped = np.array([grid[max(j, 0)] for j in near])
+    return pd.Series(np.where(np.isclose(snapped, values, rtol=1e-9, atol=0.0), snapped, np.nan), index=values.index)
 
 
-def _heat(ax, land: pd.DataFrame, x: str, y: str, norm) -> object | None:
-    """The landscape grid as cells; infeasible or unstable cells are left blank (grey)."""
+def _heat(ax, df: pd.DataFrame, x: str, y: str, norm) -> object | None:
+    """The landscape grid as cells; infeasible or unstable cells are left blank (grey).
+
+    A grid point the search evaluated first (the spec's tuning, a corner) is stored once, with
+    origin ``search``: every evaluated point on the grid fills its cell, whatever its origin."""
+    land = df[df["origin"] == "landscape"]
     xs, ys = np.sort(land[x].unique()), np.sort(land[y].unique())
     if xs.size < 2 or ys.size < 2:
         return None
-    z = land.pivot_table(index=y, columns=x, values="_v", aggfunc="first").reindex(index=ys, columns=xs)
+    cells = df.assign(**{x: _on_grid(df[x], xs), y: _on_grid(df[y], ys)}).dropna(subset=[x, y])
+    z = cells.pivot_table(index=y, columns=x, values="_v", aggfunc="first", dropna=False).reindex(index=ys, columns=xs)
     ax.set_facecolor("#d9d9d9")
     return ax.pcolormesh(xs, ys, np.ma.masked_invalid(z.to_numpy(dtype=float)), norm=norm, cmap="viridis",
                          shading="nearest")
 
 
-def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, reference: str, key: str) -> str | None:
+def _axis(path: str) -> str:
+    unit = parameter_unit(path)
+    return f"{parameter_label(path)} [{unit or UNIT_NOT_GIVEN}]"
+
+
+def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, reference: str, key: str,
+                  unit: str = "Hz") -> str | None:
     """Worst case over two tuned parameters: the landscape grid, evaluated points, optimum and reference.
 
     Parameters
@@ -57,6 +71,8 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
         ``point`` id of the spec's own tuning ("" for none).
     key : str
         Unique id prefix, see :func:`reports.figures.figure_to_svg`.
+    unit : str, optional
+        Unit of the worst case (colour bar).
 
     Returns
     -------
@@ -72,8 +88,7 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
     with matplotlib.rc_context(RC_PARAMS):
         fig = Figure(figsize=(7.0, 4.2), layout="constrained")
         ax = fig.subplots()
-        land = df[df["origin"] == "landscape"]
-        mesh = _heat(ax, land, x, y, norm) if not land.empty else None
+        mesh = _heat(ax, df, x, y, norm) if (df["origin"] == "landscape").any() else None
         search = df[df["origin"] != "landscape"]
         dots = ax.scatter(search[x], search[y], c=search["_v"], norm=norm, cmap="viridis", s=14,
                           edgecolors="black", linewidths=0.4, label="evaluated (search)")
@@ -89,52 +104,47 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
         if not best.empty:
             ax.scatter(best[x], best[y], marker="*", color="#d62728", edgecolors="white", s=160, linewidths=0.8,
                        label="optimum")
-        fig.colorbar(mesh if mesh is not None else dots, ax=ax, label=f"certified worst {objective} (feasible points)")
-        ax.set(xlabel=x, ylabel=y, title="Worst-case landscape")
+        fig.colorbar(mesh if mesh is not None else dots, ax=ax,
+                     label=f"certified worst {objective} [{unit}] (feasible points)")
+        ax.set(xlabel=_axis(x), ylabel=_axis(y), title="Worst-case landscape")
         ax.legend(loc="best", fontsize=7)
         return figure_to_svg(fig, key, "Worst-case landscape over the tuned parameters")
 
 
-def _summary_text(summary: dict, points: pd.DataFrame) -> str:
-    params = summary.get("parameters", [])
-    best, ref = summary.get("best"), summary.get("reference")
-    limit = summary.get("limit", math.nan)
-    search = summary.get("search", {})
-    head = (f"{summary.get('evaluations', len(points))} points evaluated "
-            f"({int((points['origin'] != 'landscape').sum())} by the search: {search.get('nit', '?')} generations of "
-            f"differential evolution, '{search.get('message', '')}'; "
-            f"{int((points['origin'] == 'landscape').sum())} on the landscape grid); "
-            f"{int((~points['stable'].astype(bool)).sum())} unstable.")
-    if best is None:
-        return head + " No point satisfies stability and the constraints."
-    tuning = ", ".join(f"{p} = {tables.format_value(best[p])}" for p in params)
-    text = (f"{head} Optimum: {tuning}, certified worst {summary.get('objective')} "
-            f"{tables.format_value(best['worst'])} (bound {tables.format_value(best['bound'])}), margin to the "
-            f"limit {tables.format_value(limit)}: {tables.format_value(limit - abs(best['worst']))}.")
-    if ref is not None and ref.get("stable"):
-        text += (" The spec's own tuning (" + ", ".join(f"{p} = {tables.format_value(ref[p])}" for p in params)
-                 + f") has {tables.format_value(ref['worst'])}, margin {tables.format_value(limit - abs(ref['worst']))}.")
-    return text
+def _distinct_best(points: pd.DataFrame, params: list[str], n: int) -> pd.DataFrame:
+    """The ``n`` best feasible points, one per tuning as printed (the polish step's finite
+    differences evaluate points 1e-8 apart: they are one tuning to a reader)."""
+    feasible = points[points["feasible"].astype(bool)].sort_values("fitness", kind="mergesort")
+    shown = feasible[params].apply(lambda col: col.map(tables.format_value))
+    return feasible[~shown.duplicated()].head(n)
 
 
 def tune_section(b: _Builder) -> Section | None:
-    """The tune section: summary, landscape heat map, best beside the reference, top points."""
-    points = _read(b, "tune.csv")
-    if points is None or points.empty:
+    """The tune section: the answer in words, landscape heat map, best beside the reference, top points."""
+    tune = read_tune(b.data)
+    if tune is None:
         return None
-    path = safe_child(b.data.folder, "tune.json")
-    summary = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    points, summary = tune.points, tune.summary
     params = summary.get("parameters") or [c for c in points.columns if c.count(".") >= 1][:2]
-    blocks: list[Block | None] = [_text(_summary_text(summary, points))]
+    origin = points["origin"].astype(str)
+    counts = (f"{len(points)} points evaluated: {int((origin != 'landscape').sum())} by the search, "
+              f"{int((origin == 'landscape').sum())} on the landscape grid; "
+              f"{int((~points['stable'].astype(bool)).sum())} unstable.")
+    blocks: list[Block | None] = [_text(" ".join(tune_lead(tune))), _text(counts)]
     if len(params) >= 2:
         blocks.append(b.figure(landscape_svg, points, params[0], params[1], summary.get("objective", "peak"),
-                               (summary.get("reference") or {}).get("point", ""), caption="Certified worst case of every feasible point (log colour scale); grey: "
+                               (summary.get("reference") or {}).get("point", ""), unit=tune.unit,
+                               caption="Certified worst case of every feasible point (log colour scale); grey: "
                                        "unstable or breaking a constraint. Star: optimum; square: the spec's tuning."))
-    cmp = _read(b, "tune_comparison.csv")
+    cmp = tune.comparison
     if cmp is not None and not cmp.empty:
-        blocks.append(Block("table", tables.frame_table(cmp.fillna(""), "Best tuning beside the spec's own")))
-    top = points[points["feasible"].astype(bool)].sort_values("fitness", kind="mergesort").head(_TOP_POINTS)
-    cols = ["eval", "origin", *params, "worst", "bound", "margin", "spectral_radius"]
-    blocks.append(Block("table", tables.frame_table(top, f"The {len(top)} best feasible points",
-                                                    columns=[c for c in cols if c in top.columns])))
+        table = tables.frame_table(cmp.fillna(""), "Best tuning beside the spec's own")
+        blocks.append(Block("table", replace(table, source="tune_comparison.csv")))
+    top = _distinct_best(points, params, _TOP_POINTS)
+    cols = [c for c in ["eval", "origin", *params, "worst", "bound", "margin", "spectral_radius"] if c in top.columns]
+    units = {c: parameter_unit(c) for c in params if c in cols}
+    units |= {"worst": tune.unit, "bound": tune.unit, "margin": tune.unit, "spectral_radius": "-"}
+    table = tables.frame_table(top, f"The {len(top)} best feasible tunings (distinct to the printed digits)",
+                               columns=cols, units={c: u for c, u in units.items() if u})
+    blocks.append(Block("table", replace(table, source="tune.csv")))
     return _section("tune", "Robust tuning", blocks)

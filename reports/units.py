@@ -22,6 +22,12 @@ __all__ = [
     "axis_label",
     "metric_unit",
     "campaign_signal_unit",
+    "PARAMETER_UNITS",
+    "PARAMETER_NAMES",
+    "parameter_unit",
+    "parameter_label",
+    "manifest_unit",
+    "UNIT_NOT_GIVEN",
 ]
 
 #: Text used inside brackets when a quantity's unit is not recorded anywhere.
@@ -31,6 +37,7 @@ UNKNOWN_UNIT = "unit not recorded"
 SIGNAL_UNITS: dict[str, str] = {
     "df": "Hz",
     "Vt": "p.u.",
+    "dVt": "p.u.",
     "Vs": "p.u.",
     "d_hat": "p.u.",
     "d_actual": "p.u.",
@@ -45,6 +52,7 @@ SIGNAL_NAMES: dict[str, str] = {
     "df": "Δf",
     "Vt": "V_t",
     "Vs": "V_s",
+    "dVt": "V_t − V_ref",
     "d_hat": "d̂",
     "d_actual": "d",
     "dP_pv": "ΔP_PV",
@@ -56,6 +64,8 @@ SIGNAL_NAMES: dict[str, str] = {
 #: Unit of each metric as a template in the signal's unit ``{u}``.
 METRIC_UNITS: dict[str, str] = {
     "df_max": "{u}",
+    "peak": "{u}",
+    "bound": "{u}",
     "nadir": "{u}",
     "ISE": "{u}²·s",
     "ITSE": "{u}²·s²",
@@ -92,7 +102,6 @@ COLUMN_UNITS: dict[str, str] = {
     "t_peak_s": "s",
     "peak_hz": "Hz",
     "bound_hz": "Hz",
-    "bound": "Hz",
     "solve_s": "s",
     # PID gains of the AVR loops (Table 2), on the per-unit voltage error.
     "K_p": "-",
@@ -179,3 +188,72 @@ def metric_unit(metric: str, signal_unit_: str = "Hz", overrides: Mapping[str, s
         # A worst case's certificate carries its objective's unit (rocof_max_bound: Hz/s).
         return metric_unit(metric.removesuffix("_bound"), signal_unit_, overrides)
     return COLUMN_UNITS.get(metric, "")
+
+
+#: Unit of a tuned or swept parameter by its last path part, for a loop on Δf [Hz]
+#: (the integral gain acts on ∫Δf and gives a power in p.u.).
+PARAMETER_UNITS: dict[str, str] = {
+    "q_lambda": "s",
+    "K_i": "p.u./(Hz·s)",
+    "K_p": "p.u./Hz",
+    "K_d": "p.u.·s/Hz",
+    "H": "s",
+    "D": "p.u./Hz",
+    "delay": "s",
+    "T_vi": "s",
+}
+
+#: Display name of a tuned parameter by its last path part.
+PARAMETER_NAMES: dict[str, str] = {"q_lambda": "λ"}
+
+
+def parameter_unit(path: str) -> str:
+    """Unit of a parameter path such as ``controllers.DOBC.q_lambda``, ``""`` when not known.
+
+    Parameters
+    ----------
+    path : str
+        Dotted spec path; its last part names the parameter.
+
+    Returns
+    -------
+    str
+        E.g. ``"s"``.
+    """
+    return PARAMETER_UNITS.get(str(path).rsplit(".", 1)[-1], "")
+
+
+def parameter_label(path: str) -> str:
+    """Short display name of a parameter path: ``controllers.DOBC.q_lambda`` → ``λ``."""
+    last = str(path).rsplit(".", 1)[-1]
+    return PARAMETER_NAMES.get(last, last)
+
+
+def manifest_unit(manifest: Mapping[str, object], column: str, default: str | None = None) -> str:
+    """Unit of a ``results.csv`` column as the campaign recorded it (``manifest.json`` ``units``).
+
+    The campaign writes the unit of every column from the plant or model record (V for an
+    AVR's terminal voltage, Hz for Δf, whatever a user model declares), so this is the first
+    place to ask.
+
+    Parameters
+    ----------
+    manifest : Mapping
+        Parsed ``manifest.json``.
+    column : str
+        Column name.
+    default : str, optional
+        Returned when the manifest has no unit for the column; :data:`UNIT_NOT_GIVEN` if None.
+
+    Returns
+    -------
+    str
+    """
+    units = manifest.get("units")
+    if isinstance(units, Mapping) and str(units.get(column, "")).strip():
+        return str(units[column])
+    return UNIT_NOT_GIVEN if default is None else default
+
+
+#: Text used when a campaign's record gives no unit for a column (a user model that states none).
+UNIT_NOT_GIVEN = "unit not given"
