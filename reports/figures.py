@@ -58,6 +58,8 @@ __all__ = [
     "worstcase_heatmap_svg",
     "margin_points_svg",
     "traces_svg",
+    "category_ticks",
+    "UPRIGHT_TICKS",
 ]
 
 #: Matplotlib settings used for every report figure (applied in a context,
@@ -607,7 +609,7 @@ def qfilter_bode_svg(bode: pd.DataFrame, key: str, omega_mark: float = 0.1) -> s
 
 @_report_style
 def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> str | None:
-    """Grouped bars per test: step peak beside the worst case of each set, log scale.
+    """Grouped bars per test: step peak beside the worst case of each set, linear scale.
 
     Parameters
     ----------
@@ -622,10 +624,10 @@ def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> st
     Returns
     -------
     str or None
-        SVG, or ``None`` if the controller has no finite positive peak.  The
-        y axis is logarithmic so that a step ten times below its worst case
-        is still a readable bar; a black tick marks a certified bound above
-        the attained peak.
+        SVG, or ``None`` if the controller has no finite positive peak.  The y axis is
+        linear, so bar lengths compare (a worst case ten times the step is ten times as
+        tall); every certified bound is a black line across its bar, on the bar's top when
+        the value is exact and above it when the search stopped with a gap.
     """
     rows = worstcase[worstcase["controller"] == controller]
     peaks = rows.pivot_table(index="test", columns="set", values="peak_hz", aggfunc="max")
@@ -647,15 +649,15 @@ def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> st
         ax.bar(xs[ok], heights[ok], width=width, label=_label(name), color=SET_COLORS.get(name))
         if name in bounds.columns:
             bnd = bounds.reindex(tests)[name].to_numpy(dtype=float)
-            above = ok & np.isfinite(bnd) & (bnd > heights * (1 + 1e-4))
-            if above.any():
-                ax.plot(xs[above], bnd[above], linestyle="none", marker="_", color="black",
-                        markersize=7, markeredgewidth=1.5, label=None if bound_labelled else "certified bound")
+            drawn = ok & np.isfinite(bnd)
+            if drawn.any():
+                ax.hlines(bnd[drawn], xs[drawn] - width / 2, xs[drawn] + width / 2, color="black", linewidth=1.6,
+                          label=None if bound_labelled else "certified bound")
                 bound_labelled = True
-    _plain_log_y(ax)
-    ax.set_xticks(x, [_label(t) for t in tests])
+    xlabel = category_ticks(ax, tests, "Table 3 test")
     ax.set_xlim(-0.6, len(tests) - 0.4)
-    _label_axes(ax, "Table 3 test", "peak |Δf| [Hz] (log scale)")
+    ax.set_ylim(bottom=0.0)
+    _label_axes(ax, xlabel, "peak |Δf| [Hz]")
     title = f"Peak |Δf| per test, {controller}: the paper's step vs. the worst case in each set"
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
@@ -907,6 +909,41 @@ def _tick(value: object) -> str:
     return f"{value:g}" if isinstance(value, (int, float, np.integer, np.floating)) else _label(value)
 
 
+#: More category ticks than this on one panel are drawn upright (rotated 90°), so that they never
+#: run into each other.
+UPRIGHT_TICKS = 8
+
+
+def category_ticks(ax, cats: list, axis_label: str) -> str:
+    """Put one tick per category on the x axis so that no two labels overlap.
+
+    Labels sharing a word prefix (``test1`` … ``test16``) are shortened to what differs and
+    the prefix moves to the axis label; more than :data:`UPRIGHT_TICKS` labels stand upright.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    cats : list
+        Category values in axis order (positions 0, 1, ...).
+    axis_label : str
+        The axis label before shortening.
+
+    Returns
+    -------
+    str
+        The axis label to use (with the removed prefix named, e.g. ``"budget (Table 3 test) [no.]"``).
+    """
+    texts = [_tick(v) for v in cats]
+    prefix = re.match(r"[^\d]*", texts[0]).group(0) if texts else ""
+    if prefix and len(texts) > 1 and all(t.startswith(prefix) and t[len(prefix):].isdigit() for t in texts):
+        texts = [t[len(prefix):] for t in texts]
+        if prefix.strip() not in axis_label:
+            axis_label = f"{axis_label} ({prefix.strip()} number)"
+    ax.set_xticks(range(len(cats)), texts, rotation=90 if len(texts) > UPRIGHT_TICKS else 0)
+    return axis_label
+
+
 @_report_style
 def worstcase_heatmap_svg(rows: pd.DataFrame, x: str, y: str, panel: str | None, labels: dict[str, str],
                           key: str, limit: float | None = None) -> str | None:
@@ -1047,9 +1084,9 @@ def margin_points_svg(rows: pd.DataFrame, grid: list[str], labels: dict[str, str
                         va="center", color="0.35", fontsize=9)
         ax.axhline(1.0, color="0.3", linestyle="--", linewidth=1.0)
         _plain_log_y(ax)
-        ax.set_xticks(range(len(cats)), [_tick(v) for v in cats])
+        xlabel = category_ticks(ax, cats, labels.get(col, col))
         ax.set_xlim(-0.6, len(cats) - 0.4)
-        _label_axes(ax, labels.get(col, col), "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
+        _label_axes(ax, xlabel, "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
     fig.suptitle("Robustness margin k* of every stable grid point (dashed: k = 1, the set as given)")
     _legend_outside(fig, axes.flat[:1], loc="outside lower center")
     return figure_to_svg(fig, key, "Robustness margin over the grid")

@@ -13,7 +13,7 @@ import hashlib
 import os
 import re
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -159,11 +159,13 @@ def _provenance(b: _Builder) -> Section | None:
     run = {k: m[k] for k in ("campaign", "description", "spec_hash", "seed", "started", "finished") if k in m}
     if (dur := _duration(m)) is not None:
         run["duration"] = dur
-    blocks: list[Block | None] = [Block("table", tables.mapping_table(run, "Run", "field"))]
+    blocks: list[Block | None] = [Block("table", replace(tables.mapping_table(run, "Run", "field"),
+                                                         source="manifest.json"))]
     for key, caption in (("versions", "Package versions"), ("parameters", "Named settings of the campaign")):
         if isinstance(m.get(key), dict) and m[key]:
-            blocks.append(Block("table", tables.mapping_table(m[key], caption)))
-    blocks.append(Block("table", tables.frame_table(_file_rows(b.data), "Input files (sha256 prefix)")))
+            blocks.append(Block("table", replace(tables.mapping_table(m[key], caption), source="manifest.json")))
+    blocks.append(Block("table", tables.frame_table(_file_rows(b.data), "Input files (sha256 prefix)",
+                                                    source="manifest.json")))
     return _section("provenance", "Provenance", blocks)
 
 
@@ -257,9 +259,9 @@ def _table3(b: _Builder) -> Section | None:
             blocks.append(Block("table", tables.comparison_table(off, "Other Table 3 quantities that do not match")))
     if wc is not None:
         for controller in dict.fromkeys(wc["controller"]):
-            caption = (f"{controller}: peak |Δf| per test under the step of Table 3 and the exact worst case "
-                       "inside each disturbance set (log scale; a black tick is a certified bound above the "
-                       "attained value).")
+            caption = (f"{controller}: peak |Δf| [Hz] per test under the step of Table 3 and the exact worst "
+                       "case inside each disturbance set (linear scale; the black line across each bar is its "
+                       "certified bound, on the bar's top where the value is exact).")
             blocks.append(b.figure(figures.worstcase_bars_svg, wc, controller, caption=caption))
     return _section(sid, title, blocks)
 
@@ -458,7 +460,8 @@ def _stress_summary(b: _Builder) -> Section | None:
         caption = f"{controller}: {len(mine)} stable rows of its {total} (of {counts.rows} in results.csv), worst first"
         table = tables.frame_table(mine, caption, columns=cols, max_rows=b.max_rows)
         header = (tuple(tables.Cell(stress.grid_label(c) if c in grid else _column_label(c)) for c in cols),)
-        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, note=table.note)))
+        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, note=table.note,
+                                                  source="results.csv")))
     if (unstable := stress.unstable_table(res, grid)) is not None:
         blocks.append(Block("table", unstable))
     return _section("summary", "Results per controller", blocks)
@@ -507,7 +510,7 @@ def _margins(b: _Builder) -> Section | None:
     blocks = [
         _text("Margin: the largest scale of the disturbance budget that keeps |Δf| within the limit."),
         Block("table", tables.frame_table(margins, "Margins", max_rows=b.max_rows,
-                                          units={c: metric_unit(c) for c in margins.columns})),
+                                          units={c: metric_unit(c) for c in margins.columns}, source="margins.csv")),
     ]
     return _section("margins", "Stress margins", blocks)
 
@@ -552,7 +555,8 @@ def _all_results(b: _Builder) -> Section | None:
         units = tidy.column_units(part, _single_units(b.data.manifest))
         header = (tuple(tables.Cell(f"{c} [{units[c]}]" if units.get(c) else c) for c in columns),)
         css = "wide" if len(columns) > 12 else ""
-        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, css=css, note=table.note)))
+        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, css=css, note=table.note,
+                                                  source="results.csv")))
     return _section("all-results", "All results", blocks, collapsed=True)
 
 
@@ -582,6 +586,9 @@ def _draw_figures(sections: list[Section], progress: Progress | None) -> list[Se
                 if svg is None:
                     continue
                 block = Block("figure", Markup(svg), block.caption)
+            if block.kind == "table":
+                blocks += [Block("table", t, block.caption) for t in tables.fit_columns(block.value)]
+                continue
             blocks.append(block)
         if blocks:
             out.append(Section(section.id, section.title, tuple(blocks), section.collapsed))

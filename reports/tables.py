@@ -12,14 +12,14 @@ import json
 import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from .campaign import METRIC_COLUMNS, natural_key
-from .robustness import BOUND_RTOL, certificate, ordered_sets, peak_at_horizon_end
+from .robustness import BOUND_RTOL, HORIZON_RTOL, certificate, ordered_sets, peak_at_horizon_end
 from .units import metric_unit
 
 __all__ = [
@@ -43,6 +43,8 @@ __all__ = [
     "benchmarks_table",
     "summary_columns",
     "MISSING",
+    "MAX_COLUMNS",
+    "fit_columns",
 ]
 
 #: Text shown for an empty, NaN or missing value.
@@ -198,6 +200,7 @@ def frame_table(
     row_classes: Iterable[str] | None = None,
     max_rows: int | None = None,
     units: Mapping[str, str] | None = None,
+    source: str = "",
 ) -> Table:
     """Turn a DataFrame into a :class:`Table`, one row per frame row.
 
@@ -215,6 +218,8 @@ def frame_table(
         Show at most this many rows and say how many were left out.
     units : Mapping of str to str, optional
         Unit per column, shown in brackets in the header (``df_max [Hz]``).
+    source : str, optional
+        The campaign file the frame was read from, linked under the table.
 
     Returns
     -------
@@ -232,7 +237,7 @@ def frame_table(
         note = f"Showing the first {len(shown)} of {len(frame)} rows."
     units = units or {}
     labels = [f"{c} [{units[c]}]" if units.get(c) else str(c) for c in cols]
-    return Table(caption, _header(*labels), rows, note=note)
+    return Table(caption, _header(*labels), rows, note=note, source=source)
 
 
 def _flatten(mapping: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
@@ -388,7 +393,7 @@ def comparison_table(rows: pd.DataFrame, caption: str) -> Table:
         body.append(Row(cells, cls))
     header = _header("row", "metric", "unit", "paper", "reproduced", "Δ (repr. − paper)",
                      "rel. err", "tolerance", "verdict", "reason")
-    return Table(caption, header, tuple(body), css="comparison", footnotes=notes.notes())
+    return Table(caption, header, tuple(body), css="comparison", footnotes=notes.notes(), source="paper_comparison.csv")
 
 
 def unavailable_table(rows: pd.DataFrame, caption: str) -> Table:
@@ -421,7 +426,8 @@ def unavailable_table(rows: pd.DataFrame, caption: str) -> Table:
         cells.append(Cell(notes.mark(reasons[name]) or MISSING))
         body.append(Row(tuple(cells), "unavailable"))
     header = _header("row", *(f"{m} [{units[m]}]" if units[m] else m for m in metrics), "why not reproduced")
-    return Table(caption, header, tuple(body), css="unavailable", footnotes=notes.notes())
+    return Table(caption, header, tuple(body), css="unavailable", footnotes=notes.notes(),
+                 source="paper_comparison.csv")
 
 
 def verdict_summary_table(paper: pd.DataFrame, table_names: Mapping[str, str]) -> Table:
@@ -448,7 +454,8 @@ def verdict_summary_table(paper: pd.DataFrame, table_names: Mapping[str, str]) -
             Cell(str(c), cls=k if c and k != "match" else "", numeric=True) for c, k in zip(counts, kinds, strict=True)
         ]
         body.append(Row(tuple(cells)))
-    return Table("Verdicts per table", _header("table", *kinds), tuple(body), css="summary")
+    return Table("Verdicts per table", _header("table", *kinds), tuple(body), css="summary",
+                 source="paper_comparison.csv")
 
 
 def _first(frame: pd.DataFrame, column: str) -> Any:
@@ -514,7 +521,7 @@ def table3_step_table(paper: pd.DataFrame | None) -> Table | None:
     header = _header("test", *(labels[m] for m in steps), "paper Δf_max [Hz]", "reproduced [Hz]", "Δ [Hz]",
                      "tolerance", "verdict", "reason")
     caption = "Table 3 as printed: peak |Δf| of the paper's step (DOBC), paper vs. reproduced"
-    return Table(caption, header, tuple(body), css="table3", footnotes=notes.notes())
+    return Table(caption, header, tuple(body), css="table3", footnotes=notes.notes(), source="paper_comparison.csv")
 
 
 def worstcase_tables(worstcase: pd.DataFrame | None,
@@ -544,23 +551,43 @@ def worstcase_tables(worstcase: pd.DataFrame | None,
     out = []
     for controller in dict.fromkeys(worstcase["controller"]):
         mine = worstcase[worstcase["controller"] == controller]
-        body, marked = [], False
+        body, marked = [], []
         for test in sorted(dict.fromkeys(mine["test"]), key=natural_key):
             rows = mine[mine["test"] == test]
             cells = [Cell(test)] + [_worstcase_cell(rows[rows["set"] == s], horizon) for s in sets]
-            marked |= any(HORIZON_MARK in c.text for c in cells)
+            at_end = rows[(rows["set"] != "step") & rows["t_peak_s"].map(lambda t: peak_at_horizon_end(t, *horizon))]
+            marked += at_end.to_dict("records")
             peaks = pd.to_numeric(rows["peak_hz"], errors="coerce")
             step = _as_float(_first(rows[rows["set"] == "step"], "peak_hz"))
             others = peaks[rows["set"] != "step"]
-            ratio = others.max() / step if step and others.notna().any() else None
-            cells.append(Cell(MISSING if ratio is None else f"×{ratio:.3g}", numeric=True))
+            text = MISSING
+            if step and others.notna().any():
+                top = rows.loc[others.idxmax(), "set"]
+                text = f"×{others.max() / step:.3g} ({top})"
+            cells.append(Cell(text, numeric=True))
             body.append(Row(tuple(cells)))
-        header = _header("test", *(f"{s} [Hz]" for s in sets), "worst / step")
-        notes = [f"{HORIZON_MARK} the peak sits at the end of the set's {format_value(horizon[0])} s horizon: "
-                 "the worst case may still grow with a longer horizon."] if marked else []
+        header = _header("test", *(f"{s} [Hz]" for s in sets), "largest set / step")
+        notes = [_horizon_note(marked, horizon)] if marked else []
         caption = f"{controller}: peak |Δf| [Hz] of the paper's step and of the exact worst case in each set"
-        out.append(Table(caption, header, tuple(body), css="worstcase", footnotes=tuple(notes)))
+        out.append(Table(caption, header, tuple(body), css="worstcase", footnotes=tuple(notes),
+                         source="worstcase.csv"))
     return out
+
+
+def _horizon_note(marked: list[dict], horizon: tuple[float | None, float | None]) -> str:
+    """The footnote of the † cells: how much they grow over the doubled horizon, if recorded."""
+    end = format_value(horizon[0])
+    text = f"{HORIZON_MARK} the peak sits in the last period of the set's {end} s horizon"
+    growth = [(_as_float(r.get("peak_long_hz")), _as_float(r.get("peak_hz"))) for r in marked]
+    known = [(long - peak) / peak for long, peak in growth if long is not None and peak]
+    if len(known) < len(growth):
+        return text + ": the worst case may still grow with a longer horizon (no longer-horizon value recorded)."
+    worst = max(known)
+    within = "within" if worst <= HORIZON_RTOL else "not within"
+    longest = format_value(max(_as_float(r.get("long_horizon_s")) or math.nan for r in marked))
+    return (f"{text}; over the doubled {longest} s horizon these values grow by at most {100 * worst:.2g} % "
+            f"(worstcase.csv: peak_long_hz), so the {end} s values are {within} {100 * HORIZON_RTOL:g} % "
+            "of the longer-horizon worst case.")
 
 
 def is_unstable(value: Any) -> bool:
@@ -623,7 +650,8 @@ def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50) -> list
         classes = ["unstable" if is_unstable(v) else "" for v in rows.get("stable", [None] * len(rows))]
         caption = f"{controller}: {len(rows)} of the {len(results)} rows, worst first"
         units = {c: metric_unit(c) for c in cols}
-        tables.append(frame_table(rows, caption, columns=cols, row_classes=classes, max_rows=max_rows, units=units))
+        tables.append(frame_table(rows, caption, columns=cols, row_classes=classes, max_rows=max_rows, units=units,
+                                  source="results.csv"))
     return tables
 
 
@@ -641,4 +669,57 @@ def benchmarks_table(benchmarks: pd.DataFrame) -> Table:
     """
     cols = ["benchmark", "case", "ours_s", "baseline_s", "ratio", "note"]
     caption = "Benchmarks: wall time [s] of ours vs. the baseline, ratio as recorded"
-    return frame_table(benchmarks, caption, columns=cols)
+    return frame_table(benchmarks, caption, columns=cols, source="benchmarks.csv")
+
+
+#: Columns a table may have and still fit the report's text column at 1280 px (1104 px, about
+#: 90 px per column of numbers); wider tables are transposed or split by :func:`fit_columns`.
+MAX_COLUMNS = 12
+
+
+def _simple(table: Table) -> bool:
+    """One header row and no spans: a table whose columns can be regrouped."""
+    cells = [c for row in table.header for c in row] + [c for row in table.rows for c in row.cells]
+    return len(table.header) == 1 and all(c.colspan == 1 and c.rowspan == 1 for c in cells)
+
+
+def fit_columns(table: Table, max_columns: int = MAX_COLUMNS, keep: int = 1) -> list[Table]:
+    """A table no wider than ``max_columns`` columns: itself, transposed, or split into parts.
+
+    Parameters
+    ----------
+    table : Table
+        Any table.
+    max_columns : int, optional
+        Columns that fit the text column.
+    keep : int, optional
+        Leading columns that identify a row (repeated in every part of a split).
+
+    Returns
+    -------
+    list of Table
+        ``[table]`` when it fits (or has grouped headers, which are laid out by hand); the
+        table transposed (one column per row, one row per column) when it has fewer rows
+        than ``max_columns``; else parts of at most ``max_columns`` columns, each repeating
+        the ``keep`` leading columns.
+    """
+    width = len(table.header[0]) if table.header else 0
+    if width <= max_columns or not _simple(table):
+        return [table]
+    head = table.header[0]
+    if len(table.rows) < max_columns:
+        header = (tuple(head[:keep]) + tuple(Cell(r.cells[0].text) for r in table.rows),)
+        body = tuple(Row((Cell(head[j].text),) + tuple(r.cells[j] for r in table.rows))
+                     for j in range(keep, width))
+        return [replace(table, caption=f"{table.caption} (one column per row)", header=header, rows=body, css="")]
+    step = max_columns - keep
+    starts = range(keep, width, step)
+    parts = []
+    for n, j in enumerate(starts, 1):
+        cols = list(range(keep)) + list(range(j, min(j + step, width)))
+        parts.append(replace(table, caption=f"{table.caption} (columns, part {n} of {len(starts)})",
+                             header=(tuple(head[c] for c in cols),), css="",
+                             rows=tuple(Row(tuple(r.cells[c] for c in cols), r.cls) for r in table.rows),
+                             note=table.note if n == len(starts) else "",
+                             footnotes=table.footnotes if n == len(starts) else ()))
+    return parts

@@ -243,7 +243,10 @@ def manifest_unit(manifest: Mapping[str, object], column: str, default: str | No
     column : str
         Column name.
     default : str, optional
-        Returned when the manifest has no unit for the column; :data:`UNIT_NOT_GIVEN` if None.
+        Returned when the manifest has no unit for the column. If None: a folder whose
+        manifest records no units at all (written before units were recorded) gets the
+        unit of :func:`metric_unit` for the column's name (``df_max`` is Δf [Hz]); otherwise
+        :data:`UNIT_NOT_GIVEN`.
 
     Returns
     -------
@@ -252,7 +255,11 @@ def manifest_unit(manifest: Mapping[str, object], column: str, default: str | No
     units = manifest.get("units")
     if isinstance(units, Mapping) and str(units.get(column, "")).strip():
         return str(units[column])
-    return UNIT_NOT_GIVEN if default is None else default
+    if default is not None:
+        return default
+    if not isinstance(units, Mapping):
+        return metric_unit(column) or UNIT_NOT_GIVEN
+    return UNIT_NOT_GIVEN
 
 
 #: Text used when a campaign's record gives no unit for a column (a user model that states none).

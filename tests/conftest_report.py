@@ -21,7 +21,7 @@ XSS = "<script>alert(1)</script>"
 #: The 16 robustness tests of Table 3.
 TESTS = [f"test{i}" for i in range(1, 17)]
 
-_SETS = ["step", "box", "ramp", "tv", "budget"]
+_SETS = ["step", "box", "ramp", "tv", "sum_budget"]
 _T = np.linspace(0.0, 20.0, 401)
 
 
@@ -88,8 +88,8 @@ def _worstcase() -> pd.DataFrame:
             step = scale * (0.033 + 0.0068 * (i - 1))
             for k, wset in enumerate(_SETS):
                 peak = step * (1 + 2 * k)
-                method = {"step": "simulation", "box": "closed_form", "budget": "closed_form"}.get(wset, "lp")
-                rows.append((test, controller, wset, peak, 19.96 if wset in ("box", "budget") else 3.2,
+                method = {"step": "simulation", "box": "closed_form", "sum_budget": "closed_form"}.get(wset, "lp")
+                rows.append((test, controller, wset, peak, 19.96 if wset in ("box", "sum_budget") else 3.2,
                              np.nan if wset == "step" else peak * (1.01 if wset == "tv" else 1.0), method, 0.05,
                              40 if wset == "tv" else 1, "gap_limited" if wset == "tv" else "optimal",
                              2e-11 if wset == "box" else np.nan))
@@ -259,7 +259,7 @@ def write_stress_campaign(folder: Path) -> Path:
                         radius = 1.0003 if h == 0.5 else (1.0026 if unstable else 0.9995)
                         peak = np.nan if unstable else base * (1 + 10 * delay) * (4 if budget == "test16" else 1)
                         rows.append({"campaign": "stress", "case": "worst", "scenario": f"s{n:02d}",
-                                     "controller": controller, "source": "worstcase", "set": "budget",
+                                     "controller": controller, "source": "worstcase", "set": "box",
                                      "delay": delay, "plant.H": h, "plant.D": d, "loop.delay": delay,
                                      "sources.worst.budget": budget, "budget": budget, "stable": not unstable,
                                      "spectral_radius": radius, "df_max": peak, "bound": peak,

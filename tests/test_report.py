@@ -131,8 +131,10 @@ def test_minimal_folder_has_only_sections_with_data(tmp_path):
     page = render_report(_minimal(tmp_path / "c")).read_text(encoding="utf-8")
     assert _outline(page).sections == ["headline", "summary", "provenance"]
     assert "<svg" not in page
-    # The headline of a campaign without worst cases names its worst row.
-    assert "DOBC: largest peak |Δf| 0.1 Hz, scenario s1 (case B)." in _text(page)
+    # The headline of a campaign without worst cases names its worst row by its case, never by
+    # the scenario hash; a manifest without units falls back to the column's own unit (df_max: Hz).
+    assert "DOBC: largest peak |Δf| 0.1 Hz at case B." in _text(page)
+    assert "scenario s1" not in _text(page)
 
 
 def test_provenance_shows_manifest(paper_report):
