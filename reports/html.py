@@ -26,6 +26,7 @@ from . import figures, stress, tables, tidy
 from ._paths import safe_child, safe_name
 from .campaign import CampaignData, load_campaign, natural_key
 from .headline import build_headline
+from .tune_summary import read_tune
 from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon, worst_disturbances
 from .units import metric_unit
 
@@ -401,9 +402,12 @@ def _worstcase_traces(b: _Builder) -> Section | None:
 
 
 def _results_summary(b: _Builder) -> Section | None:
-    if b.data.paper is not None or b.data.results.empty or _is_stress(b):
+    # A tune folder's results.csv holds the optimum and the reference: the tune section shows them.
+    if b.data.paper is not None or b.data.results.empty or _is_stress(b) or read_tune(b.data) is not None:
         return None
-    summaries = tables.controller_summary_tables(b.data.results, b.max_rows)
+    units = b.data.manifest.get("units")
+    summaries = tables.controller_summary_tables(b.data.results, b.max_rows,
+                                                 units if isinstance(units, dict) else None)
     blocks: list[Block | None] = [Block("table", t) for t in summaries]
     return _section("summary", "Results per controller", blocks)
 
@@ -548,7 +552,7 @@ def _all_results(b: _Builder) -> Section | None:
     # results.csv is twice the width of the page.
     for campaign in dict.fromkeys(res["campaign"]):
         part = res[res["campaign"] == campaign]
-        filled = [c for c in tables.summary_columns(part)[2:] if part[c].notna().any()]
+        filled = [c for c in tables.summary_columns(part)[1:] if part[c].notna().any()]
         columns = ["case", "scenario", "controller", *filled]
         table = tables.frame_table(part, f"results.csv, campaign {campaign}", columns=columns,
                                    max_rows=10 * b.max_rows)

@@ -45,6 +45,7 @@ __all__ = [
     "MISSING",
     "MAX_COLUMNS",
     "fit_columns",
+    "HASH_COLUMNS",
 ]
 
 #: Text shown for an empty, NaN or missing value.
@@ -608,8 +609,13 @@ def _worst_first(rows: pd.DataFrame) -> pd.DataFrame:
     return rows.loc[order.sort_values(["u", "nan", "peak"], kind="mergesort").index]
 
 
+#: ``results.csv`` columns that are content hashes or run bookkeeping (scenario and item ids, the
+#: row's sequence number): a person names a row by its case and parameters, so tables leave them out.
+HASH_COLUMNS: tuple[str, ...] = ("scenario", "item", "seq")
+
+
 def summary_columns(results: pd.DataFrame) -> list[str]:
-    """Columns of a per-controller summary: scenario, case, metrics, parameters.
+    """Columns of a per-controller summary: case, parameters, metrics (never the hash ids).
 
     Parameters
     ----------
@@ -619,15 +625,17 @@ def summary_columns(results: pd.DataFrame) -> list[str]:
     Returns
     -------
     list of str
-        Metric columns that hold at least one value, then extra columns.
+        ``case``, the parameter and label columns, then the metric columns that hold at
+        least one value; :data:`HASH_COLUMNS` are left out.
     """
-    base = ["campaign", "case", "scenario", "controller"]
+    base = ["campaign", "case", "scenario", "controller", *HASH_COLUMNS]
     metrics = [m for m in METRIC_COLUMNS if m in results and results[m].notna().any()]
     extra = [c for c in results.columns if c not in base and c not in METRIC_COLUMNS]
-    return ["scenario", "case", *metrics, *extra]
+    return ["case", *extra, *metrics]
 
 
-def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50) -> list[Table]:
+def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50,
+                              units: Mapping[str, str] | None = None) -> list[Table]:
     """One table per controller, worst scenarios first.
 
     Parameters
@@ -636,6 +644,9 @@ def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50) -> list
         ``results.csv``.
     max_rows : int, optional
         Rows shown per controller.
+    units : Mapping of str to str, optional
+        Unit of each column as the campaign recorded it (``manifest.json`` ``units``, from the
+        plant or model record); without it, :func:`reports.units.metric_unit` by column name.
 
     Returns
     -------
@@ -649,8 +660,8 @@ def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50) -> list
         rows = _worst_first(results[results["controller"] == controller])
         classes = ["unstable" if is_unstable(v) else "" for v in rows.get("stable", [None] * len(rows))]
         caption = f"{controller}: {len(rows)} of the {len(results)} rows, worst first"
-        units = {c: metric_unit(c) for c in cols}
-        tables.append(frame_table(rows, caption, columns=cols, row_classes=classes, max_rows=max_rows, units=units,
+        shown = {c: (units.get(c, "") if units is not None else metric_unit(c)) for c in cols}
+        tables.append(frame_table(rows, caption, columns=cols, row_classes=classes, max_rows=max_rows, units=shown,
                                   source="results.csv"))
     return tables
 

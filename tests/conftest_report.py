@@ -77,9 +77,9 @@ def _paper_comparison() -> pd.DataFrame:
 
 
 def _worstcase() -> pd.DataFrame:
-    """Step peak s per test; set k of (step, box, ramp, tv, budget) peaks at (1 + 2k)·s.
+    """Step peak s per test; set k of (step, box, ramp, tv, sum_budget) peaks at (1 + 2k)·s.
 
-    The box and budget peaks sit at t = 19.96 s (within one 0.1 s period of the 20 s horizon
+    The box and sum_budget peaks sit at t = 19.96 s (within one 0.1 s period of the 20 s horizon
     end), the others at 3.2 s; tv is gap-limited with a bound 1 % above its value.
     """
     rows = []
@@ -93,8 +93,15 @@ def _worstcase() -> pd.DataFrame:
                              np.nan if wset == "step" else peak * (1.01 if wset == "tv" else 1.0), method, 0.05,
                              40 if wset == "tv" else 1, "gap_limited" if wset == "tv" else "optimal",
                              2e-11 if wset == "box" else np.nan))
-    return pd.DataFrame(rows, columns=["test", "controller", "set", "peak_hz", "t_peak_s", "bound_hz",
-                                       "method", "solve_s", "n_solved", "status", "lp_rel_diff"])
+    wc = pd.DataFrame(rows, columns=["test", "controller", "set", "peak_hz", "t_peak_s", "bound_hz",
+                                     "method", "solve_s", "n_solved", "status", "lp_rel_diff"])
+    # The horizon caveat of the rows peaking in the last period: over the doubled 40 s horizon
+    # the box grows by 0.2 % (within 1 %), the sum_budget set by 3 % (not within).
+    at_end = wc["t_peak_s"] > 19.9
+    growth = wc["set"].map({"box": 1.002, "sum_budget": 1.03})
+    return wc.assign(peak_long_hz=np.where(at_end, wc["peak_hz"] * growth, np.nan),
+                     long_horizon_s=np.where(at_end, 40.0, np.nan),
+                     l1_bound_hz=np.where(wc["set"] == "box", wc["peak_hz"] * 1.012, np.nan))
 
 
 def _trajectories(worstcase: pd.DataFrame) -> pd.DataFrame:

@@ -162,13 +162,16 @@ def test_table3_worst_cases_one_table_per_loop(paper_report):
     assert len(per_loop) == 2
     for rows, _ in per_loop:
         assert [r[0] for r in rows] == TESTS
-        # test, step, box, ramp, tv, budget, worst/step: narrow enough for 1280 px.
+        # test, step, box, ramp, tv, sum_budget, largest set / step: narrow enough for 1280 px.
         assert all(len(r) == 7 for r in rows)
     dobc16 = per_loop[0][0][15]
-    # Synthetic: step 0.135 Hz, set k peaks at (1 + 2k)·step; box and budget peak at 19.96 s,
+    # Synthetic: step 0.135 Hz, set k peaks at (1 + 2k)·step; box and sum_budget peak at 19.96 s,
     # within one 0.1 s period of the 20 s horizon end (†); tv has a bound 1 % above its value.
-    assert dobc16 == ["test16", "0.135", "0.405 †", "0.675", "0.945 (≤ 0.9545)", "1.215 †", "×9"]
-    assert "the peak sits at the end of the set's 20 s horizon" in _text(page)
+    # The ratio names its set (the largest, sum_budget), so it is not read as the headline's box.
+    assert dobc16 == ["test16", "0.135", "0.405 †", "0.675", "0.945 (≤ 0.9545)", "1.215 †", "×9 (sum_budget)"]
+    # Over 40 s the † values grow by at most 3 % (sum_budget; conftest_report): not within 1 %.
+    assert ("the peak sits in the last period of the set's 20 s horizon; over the doubled 40 s horizon these "
+            "values grow by at most 3 % (worstcase.csv: peak_long_hz), so the 20 s values are not within 1 %") in _text(page)
 
 
 def test_table3_without_paper_comes_from_worstcase(tmp_path):
@@ -213,7 +216,11 @@ def test_report_is_self_contained(report, request):
     assert "@import" not in page
     assert not re.search(r"""\b(?:src|href)\s*=\s*["']?\s*(?:[a-z][a-z0-9+.-]*:|//)""", page, re.I)
     assert "http://" not in page and "https://" not in page
-    assert all(href.startswith("#") for href in re.findall(r'href="([^"]*)"', page))
+    # Links go to anchors of the page or to the campaign's own files beside it (each table's CSV).
+    folder = request.getfixturevalue(report).parent
+    hrefs = re.findall(r'href="([^"]*)"', page)
+    files = [h for h in hrefs if not h.startswith("#")]
+    assert files and all((folder / h).is_file() and ":" not in h and not h.startswith("/") for h in files), files
 
 
 @pytest.mark.parametrize("report", ["paper_report", "user_report"])
@@ -564,14 +571,22 @@ def test_headline_comes_first(report, request):
 def test_paper_headline_step_beside_worst_case(paper_report):
     text = _headline(paper_report.read_text(encoding="utf-8"))
     # Synthetic test16, DOBC: step 0.135 Hz, box 3 × 0.135 = 0.405 Hz (ratio 3); Integral 5.6 × that.
-    assert "DOBC: worst case 0.405 Hz inside the paper's own box set of test16, ×3 the 0.135 Hz" in text
-    assert "Integral: worst case 2.268 Hz inside the paper's own box set of test16, ×3 the 0.756 Hz" in text
+    # The box value peaks in the last period and grows by 0.2 % over 40 s (conftest_report): within
+    # 1 %, so "exact over the paper's 20 s" may be said, with the 40 s value beside it.
+    assert ("DOBC: worst peak |Δf| 0.405 Hz inside the paper's own box set of test16, ×3 the 0.135 Hz of the "
+            "paper's step; exact over the paper's 20 s, and within 1 % of its value over 40 s (0.4058 Hz).") in text
+    assert "Integral: worst peak |Δf| 2.268 Hz inside the paper's own box set of test16, ×3 the 0.756 Hz" in text
     rows = _tables(paper_report.read_text(encoding="utf-8"), "headline")[0][0]
     assert len(rows) == 8  # 2 loops × 4 sets
-    assert rows[0][:6] == ["DOBC", "box", "test16", "0.135", "0.405", "×3"]
-    assert rows[0][6].startswith("exact: closed form, LP agrees to 2e-11; peak at t = 19.96 s")
-    # tv: attained 7 × 0.135 = 0.945, bound 1.01 × that = 0.95445 after 40 LPs.
-    assert rows[2] == ["tv", "test16", "0.135", "0.945", "×7", "≤ 0.9545 Hz certified (gap 1 %, 40 LPs)"]
+    assert rows[0][:7] == ["DOBC", "box", "test16", "0.135", "0.405", "0.4058", "×3"]
+    assert rows[0][7].startswith("exact: closed form, LP agrees to 2e-11; peak at t = 19.96 s, in the last period")
+    # 0.405 × 1.012 = 0.4099: the l1 ceiling of the box row.
+    assert "(+0.2 %): the 20 s value is within 1 % of it; ℓ1 ceiling for any horizon and period 0.4099 Hz" in rows[0][7]
+    # tv: attained 7 × 0.135 = 0.945, bound 1.01 × that = 0.95445 after 40 LPs; peak at 3.2 s.
+    assert rows[2] == ["tv", "test16", "0.135", "0.945", "not at the end", "×7",
+                       "≤ 0.9545 Hz certified (gap 1 %, 40 LPs)"]
+    # sum_budget: 9 × 0.135 = 1.215 grows by 3 % over 40 s: not within 1 %.
+    assert rows[3][3:5] == ["1.215", "1.251"] and "the 20 s value is not within 1 % of it" in rows[3][7]
 
 
 def test_paper_headline_defines_every_set_with_numbers(paper_report):
@@ -581,7 +596,7 @@ def test_paper_headline_defines_every_set_with_numbers(paper_report):
     # ramp: 0.0165 p.u./s × 0.1 s = 0.00165 p.u. per period.
     assert "at most 0.0165 p.u./s (0.00165 p.u. per period" in text
     assert "[ζˡ·P_f, 2·P_f]" in text
-    for name in ("step", "box", "ramp", "tv", "budget"):
+    for name in ("step", "box", "ramp", "tv", "sum_budget"):
         assert re.search(rf"\b{name}\b", text)
 
 
@@ -593,7 +608,7 @@ def test_headline_set_sentences_quote_the_budget_of_their_test(tmp_path):
     wc = wc.assign(zeta_l_pv=0.6, zeta_u_pv=1.4, zeta_l_load=0.65, zeta_u_load=1.35)
     wc.to_csv(folder / "worstcase.csv", index=False)
     sets = dict(reports.build_headline(reports.load_campaign(folder)).sets)
-    for wset in ("box", "ramp", "tv", "budget"):
+    for wset in ("box", "ramp", "tv", "sum_budget"):
         assert sets[wset].endswith("Here test16: ζˡ, ζᵘ = 0.6, 1.4 (PV) and 0.65, 1.35 (load)."), wset
     assert "ζˡ, ζᵘ =" not in sets["step"]
 
@@ -605,9 +620,13 @@ def test_stress_headline_counts_and_limit_verdicts(stress_report):
     assert "32 rows = 16 scenarios × 2 controllers; 20 rows have an unstable loop." in text
     # Integral stable rows: 0.5·(1 + 10·delay)·(1 or 4) Hz → 0.5 (2 rows) pass the 0.5 Hz limit.
     assert "Integral: 2 of 16 rows pass (worst |Δf| ≤ 0.5 Hz), 6 fail, 8 unstable (fail)" in text
-    assert "largest stable worst case 3 Hz at H = 2, D = 0.0067, delay = 0.05, budget = test16." in text
+    assert "largest stable worst case 3 Hz at H = 2 s, D = 0.0067 p.u./Hz, delay = 0.05 s, budget = test16." in text
     assert "DOBC: 4 of 16 rows pass (worst |Δf| ≤ 0.5 Hz), 0 fail, 12 unstable (fail)" in text
-    assert "which these per-period bounds already imply: the same set as Table 3's box" in text
+    assert "each period between ζˡ·P_f and ζᵘ·P_f" in text
+    # The counts as a table too: pass + fail + unstable = rows, per loop.
+    rows = _tables(stress_report.read_text(encoding="utf-8"), "headline")[0][0]
+    assert rows == [["Integral", "16", "2", "6", "8", "3", "H = 2 s, D = 0.0067 p.u./Hz, delay = 0.05 s, budget = test16"],
+                    ["DOBC", "16", "4", "0", "12", "0.28", "H = 2 s, D = 0.0067 p.u./Hz, delay = 0 s, budget = test16"]]
 
 
 # --- jargon -------------------------------------------------------------------------------
@@ -651,8 +670,9 @@ def test_stress_report_sections_and_no_nan(stress_report):
 def test_stress_unstable_rows_have_their_own_table(stress_report):
     page = stress_report.read_text(encoding="utf-8")
     (rows, classes), = _tables(page, "unstable-rows")
-    assert len(rows) == 20 and set(classes) == {"unstable"}
-    assert {r[-1] for r in rows} == {"1.0003", "1.0026"}
+    # 20 unstable rows, folded over the budget (it changes the set, not the loop): 10 groups of 2.
+    assert len(rows) == 10 and set(classes) == {"unstable"}
+    assert {r[-2] for r in rows} == {"1.0003", "1.0026"} and {r[-1] for r in rows} == {"2"}
     # The stable tables hold every other row: 8 Integral + 4 DOBC, worst first.
     summary = [r for cls, r, _ in _outline(page).tables if cls == ""]
     assert [len(r) for r in summary[:2]] == [8, 4]
