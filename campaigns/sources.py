@@ -182,7 +182,8 @@ class WorstCaseSource:
     name : str
         Label.
     set : str
-        One of :data:`WORSTCASE_SETS`.
+        ``"box"``, ``"sum_budget"``, ``"ramp"`` or ``"tv"`` (:data:`WORSTCASE_SETS`, named as in
+        Table 3; the old ``"budget"``, which was the box, is refused with a hint).
     budget : str or None
         A Table 3 test name (``test1`` … ``test16``) giving the four ζ; or None and explicit ζ.
     zeta_l_pv, zeta_u_pv, zeta_l_load, zeta_u_load : float

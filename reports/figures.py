@@ -60,6 +60,7 @@ __all__ = [
     "traces_svg",
     "category_ticks",
     "UPRIGHT_TICKS",
+    "label_axes",
 ]
 
 #: Matplotlib settings used for every report figure (applied in a context,
@@ -278,8 +279,18 @@ def _figure(height: float = 3.4, nrows: int = 1, ncols: int = 1, width: float = 
     return fig, axes
 
 
-def _label_axes(ax, xlabel: str | None, ylabel: str | None, index: int = 0) -> None:
-    """Set axis labels and tag them (``gid``) so a test can find every value-axis label."""
+def label_axes(ax, xlabel: str | None, ylabel: str | None, index: int | str = 0) -> None:
+    """Set axis labels and tag them (``gid``) so a test can find every value-axis label.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes (a colour bar's too).
+    xlabel, ylabel : str or None
+        Labels ``name [unit]``; None leaves that axis unlabelled.
+    index : int or str, optional
+        Suffix of the ``gid`` (``xlabel-<index>``), unique within the figure.
+    """
     if xlabel is not None:
         ax.set_xlabel(xlabel, gid=f"xlabel-{index}")
     if ylabel is not None:
@@ -470,7 +481,7 @@ def _signal_plot(frame: pd.DataFrame, signal: str, title: str, key: str) -> str 
     colors = controller_colors(cols)
     for controller, col in cols.items():
         _plot(ax, frame["t"], frame[col], label=_label(controller), color=colors[controller])
-    _label_axes(ax, "t [s]", axis_label(signal))
+    label_axes(ax, "t [s]", axis_label(signal))
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
     return figure_to_svg(fig, key, title)
@@ -557,7 +568,7 @@ def disturbance_estimate_svg(frame: pd.DataFrame, title: str, key: str) -> str |
         clipped[f"{name} estimate d̂"] = (t, frame[estimate[controller]].to_numpy(dtype=float))
     reference = np.concatenate([frame[actual[c]].to_numpy(dtype=float) for c in both])
     _clip_spikes(ax, reference, clipped, "p.u.")
-    _label_axes(ax, "t [s]", axis_label("d_actual"))
+    label_axes(ax, "t [s]", axis_label("d_actual"))
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
     return figure_to_svg(fig, key, title)
@@ -600,8 +611,8 @@ def qfilter_bode_svg(bode: pd.DataFrame, key: str, omega_mark: float = 0.1) -> s
     for ax in (ax_gain, ax_phase):
         ax.set_xscale("log")
         ax.axvline(omega_mark, color="0.4", linestyle=":", linewidth=1.0)
-    _label_axes(ax_gain, None, "|Q| [dB]", 0)
-    _label_axes(ax_phase, "ω [rad/s]", "∠Q [deg]", 1)
+    label_axes(ax_gain, None, "|Q| [dB]", 0)
+    label_axes(ax_phase, "ω [rad/s]", "∠Q [deg]", 1)
     ax_gain.set_title("Q-filter Bode diagram")
     _legend_outside(fig, [ax_gain], ncols=min(len(lambdas), 6))
     return figure_to_svg(fig, key, "Q-filter Bode diagram")
@@ -657,7 +668,7 @@ def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> st
     xlabel = category_ticks(ax, tests, "Table 3 test")
     ax.set_xlim(-0.6, len(tests) - 0.4)
     ax.set_ylim(bottom=0.0)
-    _label_axes(ax, xlabel, "peak |Δf| [Hz]")
+    label_axes(ax, xlabel, "peak |Δf| [Hz]")
     title = f"Peak |Δf| per test, {controller}: the paper's step vs. the worst case in each set"
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
@@ -694,8 +705,8 @@ def worstcase_trajectory_svg(frame: pd.DataFrame, title: str, key: str) -> str |
     if "df" in frame.columns:
         _plot(ax_df, frame["t"], frame["df"], color="black", label="Δf")
         _mark_peak(ax_df, frame["t"].to_numpy(dtype=float), frame["df"].to_numpy(dtype=float))
-    _label_axes(ax_in, None, "ΔP − P_f [p.u.]", 0)
-    _label_axes(ax_df, "t [s]", "Δf [Hz]", 1)
+    label_axes(ax_in, None, "ΔP − P_f [p.u.]", 0)
+    label_axes(ax_df, "t [s]", "Δf [Hz]", 1)
     ax_in.set_title(_label(title))
     _legend_outside(fig, [ax_in, ax_df])
     return figure_to_svg(fig, key, title)
@@ -809,7 +820,7 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
                     label=axis_label(name))
         ax.set_title(_label(panel["title"]), fontsize=9.5, y=1.0)
         if col == 0:
-            _label_axes(ax, None, "ΔP − P_f [p.u.]", i)
+            label_axes(ax, None, "ΔP − P_f [p.u.]", i)
         if not has_df:
             continue
         ax_df = axes[row + 1, col]
@@ -824,13 +835,13 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
             _plot(ax_df, t, y, color="black", linewidth=1.0, label="Δf")
             _mark_peak(ax_df, t, y, label=False)
         if col == 0:
-            _label_axes(ax_df, None, "Δf [Hz]", 100 + i)
+            label_axes(ax_df, None, "Δf [Hz]", 100 + i)
     _share_y(in_axes)
     _share_y(df_axes)
     bottom = [axes[kinds * ((i // ncols) + 1) - 1, i % ncols] for i in range(len(panels))
               if i + ncols >= len(panels)]
     for j, ax in enumerate(bottom):
-        _label_axes(ax, "t [s]", None, 200 + j)
+        label_axes(ax, "t [s]", None, 200 + j)
     for ax in in_axes + df_axes:
         # One y scale per row kind: the first column is labelled; only the bottom panel of a
         # column labels the shared x axis.
@@ -889,8 +900,8 @@ def traces_svg(frame: pd.DataFrame, title: str, key: str, max_signals: int = 4) 
     for i, (ax, (signal, lines)) in enumerate(zip(axes[:, 0], chosen, strict=True)):
         for name, col in lines:
             _plot(ax, frame["t"], frame[col], label=_label(name), color=colors[name])
-        _label_axes(ax, None, _label(axis_label(signal)), i)
-    _label_axes(axes[-1, 0], "t [s]", None, len(chosen))
+        label_axes(ax, None, _label(axis_label(signal)), i)
+    label_axes(axes[-1, 0], "t [s]", None, len(chosen))
     axes[0, 0].set_title(_label(title))
     _legend_outside(fig, axes[:, 0])
     return figure_to_svg(fig, key, title)
@@ -1020,7 +1031,7 @@ def worstcase_heatmap_svg(rows: pd.DataFrame, x: str, y: str, panel: str | None,
                 title += f", {name} = {_tick(pv)} {unit.rstrip(']')}".rstrip()
             ax.set_title(title, fontsize=9.5)
             n = r * len(pvalues) + c
-            _label_axes(ax, labels.get(x, x) if r == len(controllers) - 1 else None,
+            label_axes(ax, labels.get(x, x) if r == len(controllers) - 1 else None,
                         labels.get(y, y) if c == 0 else None, n)
     bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes, shrink=0.9)
     bar.set_label("worst peak |Δf| [Hz] (log scale)", gid="ylabel-bar")
@@ -1086,7 +1097,7 @@ def margin_points_svg(rows: pd.DataFrame, grid: list[str], labels: dict[str, str
         _plain_log_y(ax)
         xlabel = category_ticks(ax, cats, labels.get(col, col))
         ax.set_xlim(-0.6, len(cats) - 0.4)
-        _label_axes(ax, xlabel, "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
+        label_axes(ax, xlabel, "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
     fig.suptitle("Robustness margin k* of every stable grid point (dashed: k = 1, the set as given)")
     _legend_outside(fig, axes.flat[:1], loc="outside lower center")
     return figure_to_svg(fig, key, "Robustness margin over the grid")

@@ -16,7 +16,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from . import tables
-from .figures import RC_PARAMS, figure_to_svg
+from .figures import RC_PARAMS, figure_to_svg, label_axes
 from .html import Block, Section, _Builder, _section, _text
 from .tune_summary import read_tune, tune_lead
 from .units import UNIT_NOT_GIVEN, parameter_label, parameter_unit
@@ -104,9 +104,10 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
         if not best.empty:
             ax.scatter(best[x], best[y], marker="*", color="#d62728", edgecolors="white", s=160, linewidths=0.8,
                        label="optimum")
-        fig.colorbar(mesh if mesh is not None else dots, ax=ax,
-                     label=f"certified worst {objective} [{unit}] (feasible points)")
-        ax.set(xlabel=_axis(x), ylabel=_axis(y), title="Worst-case landscape")
+        bar = fig.colorbar(mesh if mesh is not None else dots, ax=ax)
+        label_axes(bar.ax, None, f"certified worst {objective} [{unit}] (feasible points)", "bar")
+        label_axes(ax, _axis(x), _axis(y))
+        ax.set_title("Worst-case landscape")
         ax.legend(loc="best", fontsize=7)
         return figure_to_svg(fig, key, "Worst-case landscape over the tuned parameters")
 

@@ -274,3 +274,76 @@ def write_stress_campaign(folder: Path) -> Path:
                                      "status": "unstable" if unstable else "optimal", "margin": 0.5 / peak})
     pd.DataFrame(rows).to_csv(folder / "results.csv", index=False)
     return folder
+
+
+#: Search box of the synthetic tune campaign: path -> [lower, upper].
+TUNE_BOX = {"controllers.Integral.K_i": [0.02, 0.5], "controllers.DOBC.q_lambda": [0.003, 0.05]}
+
+
+def _tune_worst(k_i: float, lam: float) -> float:
+    """Synthetic certified worst |Δf| [Hz]: increasing in both parameters, least at the lower corner."""
+    return 0.3 + k_i + 10.0 * lam
+
+
+def write_tune_campaign(folder: Path) -> Path:
+    """Write a tune campaign folder (tune.csv, tune.json, tune_comparison.csv, results.csv).
+
+    The worst case is :func:`_tune_worst`: the optimum is the box's lower corner (0.02, 0.003),
+    0.35 Hz, evaluated first by the search (so its landscape cell comes from a search row);
+    the polish step evaluates it again 1e-9 away. The reference (0.2, 0.01) has 0.6 Hz, over
+    the 0.5 Hz limit; outside the tuned set the optimum has 0.52 Hz on test16's sum_budget set.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    (k_lo, k_hi), (l_lo, l_hi) = TUNE_BOX.values()
+    spec = {"tune": {"parameters": TUNE_BOX, "limit": 0.5, "objective": "peak"}}
+    _manifest(folder, "tune", kind="tune", spec=spec, units={"df_max": "Hz", "bound": "Hz"},
+              parameters={"sources.box16.set": "box", "sources.box16.budget": "test16"})
+    points = [("search", 0.2, 0.01), ("search", k_lo, l_lo), ("search", k_lo, l_lo + 1e-9)]
+    points += [("landscape", k, lam) for k in np.linspace(k_lo, k_hi, 4) for lam in np.linspace(l_lo, l_hi, 4)
+               if not (k == k_lo and lam == l_lo)]
+    rows = []
+    for n, (origin, k, lam) in enumerate(points):
+        worst = _tune_worst(k, lam)
+        rows.append({"eval": n, "origin": origin, "point": f"pt-{n:04d}", "controllers.Integral.K_i": k,
+                     "controllers.DOBC.q_lambda": lam, "objective": "peak", "worst": worst, "bound": worst,
+                     "margin": 0.5 - worst, "feasible": True, "stable": True, "spectral_radius": 0.9995,
+                     "fitness": worst, "best": n == 1, "where": "source=box16"})
+    pd.DataFrame(rows).to_csv(folder / "tune.csv", index=False)
+    record = {"controllers.Integral.K_i": k_lo, "controllers.DOBC.q_lambda": l_lo, "worst": _tune_worst(k_lo, l_lo),
+              "bound": _tune_worst(k_lo, l_lo), "stable": True, "feasible": True, "where": "source=box16"}
+    reference = {"controllers.Integral.K_i": 0.2, "controllers.DOBC.q_lambda": 0.01, "worst": 0.6, "bound": 0.6,
+                 "stable": True, "feasible": True, "point": "pt-0000"}
+    summary = {"objective": "peak", "limit": 0.5, "parameters": list(TUNE_BOX), "evaluations": len(points),
+               "search": {"nit": 15, "nfev": 3, "success": False,
+                          "message": "Maximum number of iterations has been exceeded."},
+               "best": {"point": "pt-0001", **record}, "reference": reference}
+    (folder / "tune.json").write_text(json.dumps(summary), encoding="utf-8")
+    pd.DataFrame([{"quantity": "Table 3 box set", "case": "test16", "unit": "Hz", "reference": 0.6, "best": 0.35},
+                  {"quantity": "Table 3 sum_budget set", "case": "test16", "unit": "Hz", "reference": 0.9,
+                   "best": 0.52}]).to_csv(folder / "tune_comparison.csv", index=False)
+    results = _results("tune", ["best", "reference"], ["DOBC"]).assign(case="box16")
+    results.to_csv(folder / "results.csv", index=False)
+    return folder
+
+
+def write_avr_campaign(folder: Path) -> Path:
+    """Write a sweep over the AVR's reference sets: worst |V_t − V_ref| [p.u.] per set (no grid).
+
+    The PID's worst row is the box set (0.1006 p.u.), DOBC's too (0.1116 p.u.): the units are
+    the plant record's, recorded in the manifest (p.u., never the LFC's Hz).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    _manifest(folder, "avr_reference", kind="sweep",
+              units={"peak": "p.u.", "bound": "p.u.", "ISE": "p.u.²·s", "spectral_radius": "-"},
+              signal_units={"Vt": "p.u.", "dVt": "p.u.", "V_ref": "p.u.", "output": "Vt"})
+    rows = []
+    for case, wset, peaks in (("ref_box", "box", (0.1006, 0.1116)), ("ref_ramp", "ramp", (0.0927, 0.0604))):
+        for controller, peak in zip(("PID", "DOBC"), peaks, strict=True):
+            rows.append({"campaign": "avr_reference", "case": case, "scenario": f"{case[:4]}0123abcd",
+                         "controller": controller, "source": "worstcase_input", "set": wset, "stable": True,
+                         "spectral_radius": 0.9987, "output": "dVt", "peak": peak, "bound": peak, "ISE": np.nan})
+    rows += [{"campaign": "avr_reference", "case": "table2_step", "scenario": "225bd09d2896", "controller": c,
+              "source": "steps", "set": "step", "stable": True, "spectral_radius": 0.9987, "output": "",
+              "peak": np.nan, "bound": np.nan, "ISE": ise} for c, ise in (("PID", 1.175), ("DOBC", 1.032))]
+    pd.DataFrame(rows).to_csv(folder / "results.csv", index=False)
+    return folder

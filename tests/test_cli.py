@@ -215,6 +215,24 @@ def test_run_paper_table1_and_report(tmp_path, capsys):
     assert report == out / "report.html" and report.stat().st_size > 1000
 
 
+@pytest.mark.parametrize(("source", "new"), [
+    ('type = "worstcase"\nbudget = "test16"', "box"),
+    ('type = "worstcase_input"\ninput = "V_ref"\noutput = "dVt"', "sum_budget"),
+])
+def test_an_old_set_name_is_refused_with_the_new_one(tmp_path, capsys, source, new):
+    # One vocabulary for sets (issue 22): set = "budget" meant the box for PV/load sources and the
+    # sum budget for an input's; both are refused, the hint naming the set that was meant.
+    plant = "APPENDIX_A_LFC" if "worstcase\"" in source else "APPENDIX_A_AVR"
+    controller = ('name = "I"\ntype = "integral"\nK_i = 0.2' if plant == "APPENDIX_A_LFC"
+                  else 'name = "PID"\ntype = "pid"\nK_p = 0.5\nK_i = 0.4\nK_d = 0.18')
+    spec = tmp_path / "old.toml"
+    spec.write_text(f'[campaign]\nname = "old"\nkind = "sweep"\n\n[plant]\npreset = "{plant}"\n\n[[controllers]]\n{controller}\n\n'
+                    f'[[sources]]\nname = "w"\n{source}\nset = "budget"\n', encoding="utf-8")
+    assert cli.main(["validate", str(spec)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "set='budget'" in err[0] and f"use set = '{new}'" in err[0], err
+
+
 def test_report_of_a_missing_folder_is_one_line(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -5,6 +5,10 @@ Python package ``selenium``; skipped when any of them is missing.  The
 driver path is given explicitly, so Selenium Manager never tries to
 download a browser or driver.
 
+One synthetic folder per report kind (paper, user sweep, stress, tune, an AVR sweep in p.u.):
+the headline's numbers must equal the CSV's, nothing may need sideways scrolling, no two
+rendered texts of a figure may overlap, and every axis carries a unit.
+
 Screenshots (the whole page, its top and Table 3) are test artefacts: they are
 written under pytest's temporary directory (``<basetemp>/screenshots*/``), or
 into the folder named by the environment variable ``WC_REPORT_ARTEFACTS`` when
@@ -21,7 +25,9 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest_report import XSS, write_paper_campaign, write_stress_campaign, write_user_campaign
+import pandas as pd
+from conftest_report import (XSS, write_avr_campaign, write_paper_campaign, write_stress_campaign,
+                             write_tune_campaign, write_user_campaign)
 
 from reports import render_report
 
@@ -43,7 +49,10 @@ _FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-
 
 #: Window width [px] at which nothing may need sideways scrolling (the issue's referee laptop).
 WIDTH = 1280
-_WRITERS = {"paper": write_paper_campaign, "user": write_user_campaign, "stress": write_stress_campaign}
+_WRITERS = {"paper": write_paper_campaign, "user": write_user_campaign, "stress": write_stress_campaign,
+            "tune": write_tune_campaign, "avr": write_avr_campaign}
+#: Kinds whose synthetic folder holds nothing to plot (the AVR sweep has worst cases but no traces).
+_NO_FIGURES = {"avr"}
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +105,7 @@ def test_every_figure_has_a_size(loaded):
         ".map(s => { const r = s.getBoundingClientRect(); return [r.width, r.height]; });"
     )
     expected = (folder / "report.html").read_text(encoding="utf-8").count("<svg ")
-    assert len(boxes) == expected > 0
+    assert len(boxes) == expected and (expected > 0) == (kind not in _NO_FIGURES)
     assert all(w > 100 and h > 50 for w, h in boxes), boxes
     # No <img> is used; if one ever is, it must have loaded.
     broken = driver.execute_script(
@@ -126,6 +135,8 @@ def test_headline_is_at_the_top_and_holds_numbers(loaded):
         # 16 grid points × 2 loops; 20 unstable; 4 DOBC rows within the 0.5 Hz limit.
         "stress": ["32 rows = 16 scenarios × 2 controllers", "20 rows have an unstable loop",
                    "DOBC: 4 of 16 rows pass"],
+        "tune": ["Optimum:", "Search box:", "stopped at the iteration limit"],
+        "avr": ["p.u."],
     }[kind]
     for snippet in expected:
         assert snippet in text
@@ -148,18 +159,102 @@ def test_nothing_needs_sideways_scrolling(loaded):
 
 
 def test_every_figure_has_axis_labels_with_units(loaded):
-    _, driver, _ = loaded
+    kind, driver, _ = loaded
     labels = driver.execute_script(
         "return Array.from(document.querySelectorAll('figure > svg')).map(svg =>"
         "  Array.from(svg.querySelectorAll('g[id*=\"-xlabel-\"], g[id*=\"-ylabel-\"]'))"
         "    .map(g => g.textContent.trim()));"
     )
-    assert labels
+    assert bool(labels) == (kind not in _NO_FIGURES)
     for figure_labels in labels:
         assert figure_labels, "a figure without axis labels"
         # Value axes carry a unit in brackets; the categorical "Table 3 test" axis needs none.
         assert all(re.search(r"\[[^\]]+\]", t) or "Table 3 test" in t for t in figure_labels), figure_labels
         assert any(re.search(r"\[[^\]]+\]", t) for t in figure_labels), figure_labels
+
+
+def _headline_text(driver) -> str:
+    return driver.execute_script("return document.getElementById('headline').innerText;")
+
+
+def _g4(value: float) -> str:
+    """A number as the report prints it: 4 significant digits (reports.robustness.fmt)."""
+    return f"{value:.4g}"
+
+
+def _stress_counts(results: pd.DataFrame, limit: float) -> list[list[str]]:
+    """Per loop, from results.csv alone: rows, pass, fail, unstable, worst |Δf| [Hz]."""
+    out = []
+    for controller in dict.fromkeys(results["controller"]):
+        mine = results[results["controller"] == controller]
+        stable = mine[mine["stable"].astype(bool)]
+        out.append([controller, str(len(mine)), str(int((stable["df_max"] <= limit).sum())),
+                    str(int((stable["df_max"] > limit).sum())), str(int((~mine["stable"].astype(bool)).sum())),
+                    _g4(stable["df_max"].max())])
+    return out
+
+
+def test_headline_numbers_equal_the_csv(loaded):
+    """Every number the first screen states is read back from the file the campaign wrote."""
+    kind, driver, folder = loaded
+    text = _headline_text(driver)
+    if kind == "paper":
+        wc = pd.read_csv(folder / "worstcase.csv")
+        for controller in ("DOBC", "Integral"):
+            box = wc[(wc["controller"] == controller) & (wc["set"] == "box")].sort_values("peak_hz").iloc[-1]
+            step = wc[(wc["controller"] == controller) & (wc["set"] == "step") & (wc["test"] == box["test"])]
+            assert (f"{controller}: worst peak |Δf| {_g4(box['peak_hz'])} Hz inside the paper's own box set of "
+                    f"{box['test']}, ×{box['peak_hz'] / step['peak_hz'].iloc[0]:.3g} the "
+                    f"{_g4(step['peak_hz'].iloc[0])} Hz") in text
+            assert f"within 1 % of its value over 40 s ({_g4(box['peak_long_hz'])} Hz)" in text
+    elif kind == "stress":
+        results = pd.read_csv(folder / "results.csv")
+        cells = driver.execute_script(
+            "return Array.from(document.querySelectorAll('#headline table.headline tbody tr'))"
+            ".map(r => Array.from(r.cells).map(c => c.innerText.trim()));")
+        assert [row[:6] for row in cells] == _stress_counts(results, 0.5)
+    elif kind == "tune":
+        points = pd.read_csv(folder / "tune.csv")
+        best = points[points["best"]].iloc[0]
+        assert f"K_i = {_g4(best['controllers.Integral.K_i'])} p.u./(Hz·s), λ = {_g4(best['controllers.DOBC.q_lambda'])} s" in text
+        assert f"{_g4(best['worst'])} Hz" in text and f"margin to the 0.5 Hz limit {_g4(0.5 - best['worst'])} Hz" in text
+        assert "K_i ∈ [0.02, 0.5] p.u./(Hz·s), λ ∈ [0.003, 0.05] s" in text
+        assert "the lower bound of K_i and the lower bound of λ (a corner of the box)" in text
+        assert "Maximum number of iterations" not in driver.execute_script("return document.body.innerText;")
+    else:
+        results = pd.read_csv(folder / "results.csv")
+        column, unit = ("peak", "p.u.") if kind == "avr" else ("df_max", "Hz")
+        for controller in dict.fromkeys(results["controller"]):
+            mine = results[(results["controller"] == controller) & results["stable"].astype(bool)]
+            assert f"{controller}: largest " in text and f"{_g4(mine[column].max())} {unit}" in text
+
+
+#: Rendered text boxes of one figure that overlap by more than this many px in both directions.
+OVERLAP_PX = 1
+
+_OVERLAPS = """
+const out = [];
+document.querySelectorAll('figure > svg').forEach((svg, k) => {
+  const boxes = Array.from(svg.querySelectorAll('text')).filter(t => t.textContent.trim())
+    .map(t => [t.textContent.trim(), t.getBoundingClientRect()]).filter(([_, r]) => r.width > 0 && r.height > 0);
+  for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+    const a = boxes[i][1], b = boxes[j][1];
+    const dx = Math.min(a.right, b.right) - Math.max(a.left, b.left);
+    const dy = Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top);
+    if (dx > arguments[0] && dy > arguments[0]) out.push([k, boxes[i][0], boxes[j][0], dx, dy]);
+  }
+});
+return out;
+"""
+
+
+def test_no_text_overlaps_in_any_figure(loaded):
+    """Tick labels, titles and legends of every figure stand apart (rendered boxes, 1280 px)."""
+    kind, driver, _ = loaded
+    driver.set_window_size(WIDTH, 2000)
+    count = driver.execute_script("return document.querySelectorAll('figure > svg text').length;")
+    assert (count > 0) == (kind not in _NO_FIGURES)
+    assert driver.execute_script(_OVERLAPS, OVERLAP_PX) == []
 
 
 def test_no_nan_label(loaded):
