@@ -190,6 +190,10 @@ def metric_unit(metric: str, signal_unit_: str = "Hz", overrides: Mapping[str, s
     return COLUMN_UNITS.get(metric, "")
 
 
+#: Display name of a tuned parameter by its last path part.
+PARAMETER_NAMES: dict[str, str] = {"q_lambda": "λ"}
+
+
 #: Unit of a tuned or swept parameter by its last path part, for a loop on Δf [Hz]
 #: (the integral gain acts on ∫Δf and gives a power in p.u.).
 PARAMETER_UNITS: dict[str, str] = {
@@ -203,23 +207,9 @@ PARAMETER_UNITS: dict[str, str] = {
     "T_vi": "s",
 }
 
-#: Display name of a tuned parameter by its last path part.
-PARAMETER_NAMES: dict[str, str] = {"q_lambda": "λ"}
-
-
 def parameter_unit(path: str) -> str:
-    """Unit of a parameter path such as ``controllers.DOBC.q_lambda``, ``""`` when not known.
-
-    Parameters
-    ----------
-    path : str
-        Dotted spec path; its last part names the parameter.
-
-    Returns
-    -------
-    str
-        E.g. ``"s"``.
-    """
+    """Unit of a dotted spec path by its last part (``controllers.DOBC.q_lambda`` → ``"s"``),
+    ``""`` when :data:`PARAMETER_UNITS` does not list it."""
     return PARAMETER_UNITS.get(str(path).rsplit(".", 1)[-1], "")
 
 

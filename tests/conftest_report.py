@@ -296,7 +296,7 @@ def write_tune_campaign(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (k_lo, k_hi), (l_lo, l_hi) = TUNE_BOX.values()
     spec = {"tune": {"parameters": TUNE_BOX, "limit": 0.5, "objective": "peak"}}
-    _manifest(folder, "tune", kind="tune", spec=spec, units={"df_max": "Hz", "bound": "Hz"},
+    _manifest(folder, "tune", kind="tune", spec=spec, units={"df_max": "Hz", "bound": "Hz"}, description=XSS,
               parameters={"sources.box16.set": "box", "sources.box16.budget": "test16"})
     points = [("search", 0.2, 0.01), ("search", k_lo, l_lo), ("search", k_lo, l_lo + 1e-9)]
     points += [("landscape", k, lam) for k in np.linspace(k_lo, k_hi, 4) for lam in np.linspace(l_lo, l_hi, 4)
@@ -333,7 +333,7 @@ def write_avr_campaign(folder: Path) -> Path:
     the plant record's, recorded in the manifest (p.u., never the LFC's Hz).
     """
     folder.mkdir(parents=True, exist_ok=True)
-    _manifest(folder, "avr_reference", kind="sweep",
+    _manifest(folder, "avr_reference", kind="sweep", description=XSS,
               units={"peak": "p.u.", "bound": "p.u.", "ISE": "p.u.²·s", "spectral_radius": "-"},
               signal_units={"Vt": "p.u.", "dVt": "p.u.", "V_ref": "p.u.", "output": "Vt"})
     rows = []

@@ -20,9 +20,9 @@ def test_avr_reference_worst_cases_shrink_as_constraints_are_added(tmp_path):
     rows = pd.read_csv(tmp_path / "out" / "results.csv")
     wc = rows[rows.source == "worstcase_input"].set_index(["controller", "set"])
     for c in ("PID", "DOBC"):
-        # box ⊇ box+budget ⊇ box+budget+ramp: the worst peak cannot grow (certified bounds too).
-        assert wc.loc[(c, "box"), "peak"] >= wc.loc[(c, "budget"), "peak"] - 1e-9
-        assert wc.loc[(c, "budget"), "peak"] >= wc.loc[(c, "ramp"), "peak"] - 1e-9
+        # box ⊇ box+sum budget ⊇ box+sum budget+ramp: the worst peak cannot grow (certified bounds too).
+        assert wc.loc[(c, "box"), "peak"] >= wc.loc[(c, "sum_budget"), "peak"] - 1e-9
+        assert wc.loc[(c, "sum_budget"), "peak"] >= wc.loc[(c, "ramp"), "peak"] - 1e-9
         assert (wc.loc[c, "bound"] >= wc.loc[c, "peak"] - 1e-9).all()
     # The Table 2 step row is the loop's own unit-step overshoot (a direct simulation).
     step = rows[(rows.case == "table2_step") & (rows.controller == "PID")].iloc[0]

@@ -92,7 +92,7 @@ def test_margin_function_edges():
 
 def test_margins_keep_several_worstcase_sources_apart(reduced):
     results = pd.DataFrame({
-        "controller": ["DOBC", "DOBC"], "case": ["box", "budget"], "set": ["box", "budget"],
+        "controller": ["DOBC", "DOBC"], "case": ["box", "sum_budget"], "set": ["box", "sum_budget"],
         "source": ["worstcase"] * 2, "delay": [0.0, 0.0], "budget": ["test16", "test16"],
         "margin": [0.3, 0.36], "df_max": [1.6, 1.37], "plant.H": [1.0, 1.0]})
     from campaigns.stress import margins_table

@@ -17,7 +17,7 @@ def steps():
 
 @pytest.fixture(scope="module")
 def subset():
-    return table3(tests=SUBSET, sets=("step", "box", "budget"))
+    return table3(tests=SUBSET, sets=("step", "box", "sum_budget"))
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def test_every_test_has_its_worst_case_traces_and_budget(subset, worst):
     n = round(PAPER_SETTINGS.wc_horizon / 0.01) + 1
     for test in SUBSET:
         for controller in ("DOBC", "Integral"):
-            for wset in ("box", "budget"):
+            for wset in ("box", "sum_budget"):
                 trace = subset.traces[f"worstcase_{test.test}_{controller}_{wset}"]
                 assert list(trace.columns) == ["t", "dP_pv", "dP_L", "df"] and len(trace) == n
                 peak = worst.set_index(["test", "controller", "set"]).loc[(test.test, controller, wset), "peak_hz"]
@@ -51,10 +51,10 @@ def test_step_column_all_sixteen(steps):
     assert (comp.verdict == "match").all()
 
 
-def test_box_dominates_step_and_budget_dominates_box(worst):
+def test_box_dominates_step_and_sum_budget_dominates_box(worst):
     for (test, ctrl), g in worst.groupby(["test", "controller"]):
         v = g.set_index("set").peak_hz
-        assert v["box"] >= v["step"] and v["budget"] >= v["box"] * (1 - 1e-9), (test, ctrl)
+        assert v["box"] >= v["step"] and v["sum_budget"] >= v["box"] * (1 - 1e-9), (test, ctrl)
 
 
 def test_test16_dobc_box_worst_case(worst):

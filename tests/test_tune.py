@@ -181,7 +181,7 @@ def test_comparison_beside_the_paper_tuning(small_run):
     assert float(steps.loc[steps["case"] == "test16", "reference"].iloc[0]) == pytest.approx(0.135, abs=3e-3)
     box = cmp[cmp["quantity"] == "Table 3 box set"]
     assert float(box["reference"].iloc[0]) == pytest.approx(1.371, abs=5e-4)
-    assert {"Table 3 ramp set", "Table 3 tv set", "Table 3 budget set"} <= set(cmp["quantity"])
+    assert {"Table 3 ramp set", "Table 3 tv set", "Table 3 sum_budget set"} <= set(cmp["quantity"])
 
 
 def test_resume_replays_without_recomputation(small_run, tmp_path):

@@ -2,7 +2,7 @@
 
 The paper's claim (Table 3) is that DOBC + integral LFC rejects the PV/load disturbances of
 its own budgets far better than the integral loop. Here the claim is checked against the
-*exact* worst case inside each Table 3 set (``campaigns.table3.table3_sets``: box, budget,
+*exact* worst case inside each Table 3 set (``campaigns.table3.table3_sets``: box, sum_budget,
 ramp, total variation), with the comparison made certificate against attained value:
 ``worst(DOBC).bound <= worst(Integral).value``.
 
@@ -27,7 +27,7 @@ from worstcase import worst_peak
 from worstcase.strategies import joint_sets, lfc_loops, lfc_parameters
 
 TESTS = {t.test: t for t in TABLE3_TESTS}
-SETS = ("box", "budget", "ramp", "tv")
+SETS = ("box", "sum_budget", "ramp", "tv")
 DEEP = settings.default.max_examples >= 100  # the ci profile
 SLOW = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow, HealthCheck.filter_too_much]}
 COARSE = replace(PAPER_SETTINGS, dt=0.01)
@@ -93,7 +93,7 @@ def test_documented_where_not_a_slow_q_filter():
     set    Integral   λ = 0.01    λ = 0.1
     =====  =========  ==========  ==========
     box    7.669 Hz   1.371 Hz    9.183 Hz
-    budget 13.42 Hz   2.399 Hz    16.07 Hz
+    sum_budget 13.42 Hz   2.399 Hz    16.07 Hz
     ramp   5.302 Hz   0.948 Hz    6.331 Hz
     =====  =========  ==========  ==========
 
@@ -105,7 +105,7 @@ def test_documented_where_not_a_slow_q_filter():
     integral = lfc_loop(p, Integral(0.2), dt=0.01)
     dobc = {lam: lfc_loop(p, Integral(0.2), lfc_dobc(p, 3, lam), dt=0.01) for lam in (0.065, 0.075, 0.1)}
     sets = table3_sets(TESTS["test16"], COARSE)
-    for set_name in ("box", "budget", "ramp"):
+    for set_name in ("box", "sum_budget", "ramp"):
         i = worst_peak(integral, sets[set_name])
         slow = worst_peak(dobc[0.1], sets[set_name])
         assert slow.value > 1.15 * i.bound, set_name
