@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 from . import tables
 from .figures import RC_PARAMS, figure_to_svg, label_axes
 from .html import Block, Section, _Builder, _section, _text
-from .tune_summary import read_tune, tune_lead
-from .units import UNIT_NOT_GIVEN, parameter_label, parameter_unit
+from .tune_summary import TuneFiles, read_tune, tune_lead
+from .units import UNIT_NOT_GIVEN, manifest_unit, parameter_label, parameter_unit
 
 __all__ = ["landscape_svg", "tune_section"]
 
@@ -112,6 +112,22 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
         return figure_to_svg(fig, key, "Worst-case landscape over the tuned parameters")
 
 
+def _with_units(cmp: pd.DataFrame, tune: TuneFiles, manifest: dict) -> pd.DataFrame:
+    """``tune_comparison.csv`` with the units it leaves empty: a parameter's, the objective's
+    (worst case, margin) and each nominal-step metric's as the campaign recorded it."""
+    def unit(rec: dict) -> str:
+        if str(rec.get("unit") or "").strip():
+            return str(rec["unit"])
+        quantity, case = str(rec["quantity"]), str(rec["case"] or "")
+        if quantity == "parameter":
+            return parameter_unit(case) or UNIT_NOT_GIVEN
+        if quantity == "nominal step":
+            return manifest_unit(manifest, case)
+        return tune.unit
+
+    return cmp.fillna("").assign(unit=[unit(r) for r in cmp.fillna("").to_dict("records")])
+
+
 def _distinct_best(points: pd.DataFrame, params: list[str], n: int) -> pd.DataFrame:
     """The ``n`` best feasible points, one per tuning as printed (the polish step's finite
     differences evaluate points 1e-8 apart: they are one tuning to a reader)."""
@@ -139,7 +155,7 @@ def tune_section(b: _Builder) -> Section | None:
                                        "unstable or breaking a constraint. Star: optimum; square: the spec's tuning."))
     cmp = tune.comparison
     if cmp is not None and not cmp.empty:
-        table = tables.frame_table(cmp.fillna(""), "Best tuning beside the spec's own")
+        table = tables.frame_table(_with_units(cmp, tune, b.data.manifest), "Best tuning beside the spec's own")
         blocks.append(Block("table", replace(table, source="tune_comparison.csv")))
     top = _distinct_best(points, params, _TOP_POINTS)
     cols = [c for c in ["eval", "origin", *params, "worst", "bound", "margin", "spectral_radius"] if c in top.columns]
