@@ -59,7 +59,7 @@ __all__ = [
     "margin_points_svg",
     "traces_svg",
     "category_ticks",
-    "UPRIGHT_TICKS",
+    "CHAR_WIDTH_EM",
     "label_axes",
 ]
 
@@ -920,16 +920,12 @@ def _tick(value: object) -> str:
     return f"{value:g}" if isinstance(value, (int, float, np.integer, np.floating)) else _label(value)
 
 
-#: More category ticks than this on one panel are drawn upright (rotated 90°), so that they never
-#: run into each other.
-UPRIGHT_TICKS = 8
-
-
 def category_ticks(ax, cats: list, axis_label: str) -> str:
     """Put one tick per category on the x axis so that no two labels overlap.
 
     Labels sharing a word prefix (``test1`` … ``test16``) are shortened to what differs and
-    the prefix moves to the axis label; more than :data:`UPRIGHT_TICKS` labels stand upright.
+    the prefix moves to the axis label; labels that would not fit side by side in the panel's
+    width (:data:`CHAR_WIDTH_EM` per character) stand upright.
 
     Parameters
     ----------
@@ -951,8 +947,21 @@ def category_ticks(ax, cats: list, axis_label: str) -> str:
         texts = [t[len(prefix):] for t in texts]
         if prefix.strip() not in axis_label:
             axis_label = f"{axis_label} ({prefix.strip()} number)"
-    ax.set_xticks(range(len(cats)), texts, rotation=90 if len(texts) > UPRIGHT_TICKS else 0)
+    ax.set_xticks(range(len(cats)), texts, rotation=90 if _crowded(ax, texts) else 0)
     return axis_label
+
+
+#: Width of one tick-label character as a fraction of the font size (DejaVu Sans digits: 0.64).
+CHAR_WIDTH_EM = 0.64
+
+
+def _crowded(ax, texts: list[str]) -> bool:
+    """Whether horizontal labels (and a space each) would need more than the panel's width."""
+    fig_width_pt = ax.figure.get_figwidth() * 72.0
+    width_pt = ax.get_position().width * fig_width_pt
+    size = float(matplotlib.rcParams["xtick.labelsize"] if isinstance(matplotlib.rcParams["xtick.labelsize"], float | int)
+                 else matplotlib.rcParams["font.size"])
+    return sum(len(t) + 1.5 for t in texts) * CHAR_WIDTH_EM * size > width_pt
 
 
 @_report_style
