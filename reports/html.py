@@ -552,7 +552,7 @@ def _all_results(b: _Builder) -> Section | None:
     # results.csv is twice the width of the page.
     for campaign in dict.fromkeys(res["campaign"]):
         part = res[res["campaign"] == campaign]
-        filled = [c for c in tables.summary_columns(part)[1:] if part[c].notna().any()]
+        filled = [c for c in tables.summary_columns(part) if c not in ("scenario", "case") and part[c].notna().any()]
         columns = ["case", "scenario", "controller", *filled]
         table = tables.frame_table(part, f"results.csv, campaign {campaign}", columns=columns,
                                    max_rows=10 * b.max_rows)

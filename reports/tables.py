@@ -609,9 +609,11 @@ def _worst_first(rows: pd.DataFrame) -> pd.DataFrame:
     return rows.loc[order.sort_values(["u", "nan", "peak"], kind="mergesort").index]
 
 
-#: ``results.csv`` columns that are content hashes or run bookkeeping (scenario and item ids, the
-#: row's sequence number): a person names a row by its case and parameters, so tables leave them out.
-HASH_COLUMNS: tuple[str, ...] = ("scenario", "item", "seq")
+#: ``results.csv`` columns that are content hashes or run bookkeeping (item ids, the row's sequence
+#: number): a person names a row by its case and parameters, so tables leave them out. The
+#: ``scenario`` column is left out too when it holds hashes (a sweep's), kept when it holds names.
+HASH_COLUMNS: tuple[str, ...] = ("item", "seq")
+_HASH = r"[0-9a-f]{12,64}"
 
 
 def summary_columns(results: pd.DataFrame) -> list[str]:
@@ -625,13 +627,15 @@ def summary_columns(results: pd.DataFrame) -> list[str]:
     Returns
     -------
     list of str
-        ``case``, the parameter and label columns, then the metric columns that hold at
-        least one value; :data:`HASH_COLUMNS` are left out.
+        ``scenario`` when it holds names (not hashes), ``case``, the parameter and label
+        columns, then the metric columns that hold at least one value; :data:`HASH_COLUMNS`
+        are left out.
     """
     base = ["campaign", "case", "scenario", "controller", *HASH_COLUMNS]
     metrics = [m for m in METRIC_COLUMNS if m in results and results[m].notna().any()]
     extra = [c for c in results.columns if c not in base and c not in METRIC_COLUMNS]
-    return ["case", *extra, *metrics]
+    named = "scenario" in results and not results["scenario"].astype(str).str.fullmatch(_HASH).all()
+    return [*(["scenario"] if named else []), "case", *extra, *metrics]
 
 
 def controller_summary_tables(results: pd.DataFrame, max_rows: int = 50,

@@ -586,7 +586,7 @@ def test_paper_headline_step_beside_worst_case(paper_report):
     assert rows[2] == ["tv", "test16", "0.135", "0.945", "not at the end", "×7",
                        "≤ 0.9545 Hz certified (gap 1 %, 40 LPs)"]
     # sum_budget: 9 × 0.135 = 1.215 grows by 3 % over 40 s: not within 1 %.
-    assert rows[3][3:5] == ["1.215", "1.251"] and "the 20 s value is not within 1 % of it" in rows[3][7]
+    assert rows[3][3:5] == ["1.215", "1.251"] and "the 20 s value is not within 1 % of it" in rows[3][6]
 
 
 def test_paper_headline_defines_every_set_with_numbers(paper_report):
