@@ -28,7 +28,7 @@ from .campaign import CampaignData, load_campaign, natural_key
 from .headline import build_headline
 from .tune_summary import read_tune
 from .robustness import certificate, fmt, ordered_sets, peak_at_horizon_end, set_horizon, worst_disturbances
-from .units import metric_unit
+from .units import manifest_unit, metric_unit
 
 __all__ = ["render_report", "build_sections", "Section", "Block", "Progress", "REPORT_NAME", "PAPER_TABLES"]
 
@@ -429,10 +429,20 @@ def _worst_scenarios(b: _Builder) -> Section | None:
             continue
         b.used.add(stem)
         frame = b.data.traces[stem]
-        caption = (f"Scenario {rec['scenario']} (case {rec['case']}): peak |Δf| "
-                   f"{tables.format_value(rec['_peak'])} Hz with {rec['controller']}.")
-        blocks.append(b.figure(figures.traces_svg, frame, f"Scenario {rec['scenario']}", caption=caption))
+        name = _scenario_name(rec, _grid(b))
+        caption = (f"{name}: peak |Δf| {tables.format_value(rec['_peak'])} "
+                   f"{manifest_unit(b.data.manifest, 'df_max')} with {rec['controller']}.")
+        blocks.append(b.figure(figures.traces_svg, frame, name, caption=caption))
     return _section("worst-scenarios", "Worst scenarios", blocks)
+
+
+def _scenario_name(rec: dict, grid: list[str]) -> str:
+    """A scenario as a person names it: its grid values, else its name (unless that is a hash) and case."""
+    if grid:
+        return stress.point_name(rec, grid)
+    scenario = str(rec["scenario"])
+    named = not re.fullmatch(r"[0-9a-f]{12,64}", scenario)
+    return (f"Scenario {scenario} (case {rec['case']})" if named else f"Case {rec['case']}")
 
 
 def _grid(b: _Builder) -> list[str]:
