@@ -103,3 +103,28 @@ def test_objective_bad_input(cls, kw, value, needle):
     with pytest.raises(SpecError) as info:
         cls(objective=value, **base, **kw)
     assert needle in str(info.value) and "objective" in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("wset", ["box", "sum_budget"])
+def test_a_spec_set_is_table3s_set_of_the_same_name(wset):
+    # One vocabulary (issue 22): a spec's set = "box" / "sum_budget" is the set Table 3 names so,
+    # built independently by campaigns.table3.table3_sets; the DOBC worst peaks agree to rounding.
+    from campaigns.paper import PAPER_SETTINGS, lfc_controllers
+    from campaigns.table3 import TABLE3_TESTS, table3_sets
+    from worstcase import worst_peak
+
+    s = PAPER_SETTINGS
+    loop = lfc_controllers(s)["DOBC"]
+    source = WorstCaseSource(set=wset, budget="test16", forecast_pv=s.pv_forecast, forecast_load=s.load_forecast,
+                             tau=s.wc_tau, t0=s.wc_t0, set_horizon=s.wc_horizon, load_max=s.budget_load_max)
+    spec = worst_peak(loop, worst_case_set(source), "df").value
+    table = worst_peak(loop, table3_sets(TABLE3_TESTS[-1], s)[wset], "df").value
+    assert spec == pytest.approx(table, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize(("cls", "kw", "new"), [(WorstCaseSource, {"budget": "test1"}, "box"),
+                                                 (InputWorstCase, {"input": "V_ref", "output": "dVt"}, "sum_budget")])
+def test_the_old_set_name_budget_names_the_new_one(cls, kw, new):
+    with pytest.raises(SpecError) as info:
+        cls(set="budget", **kw)
+    assert f"use set = {new!r}" in str(info.value) and "\n" not in str(info.value)
