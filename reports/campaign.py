@@ -25,6 +25,7 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "METRIC_COLUMNS",
     "WORSTCASE_SETS",
+    "OLD_WORSTCASE_SETS",
     "natural_key",
 ]
 
@@ -57,6 +58,10 @@ METRIC_COLUMNS: tuple[str, ...] = (
 
 #: Disturbance sets of the worst-case analysis, in display order (step first).
 WORSTCASE_SETS: tuple[str, ...] = ("step", "box", "ramp", "tv", "sum_budget")
+
+#: ``worstcase.csv`` set names of folders written before the one vocabulary: old → current. In
+#: that file ``budget`` was always Table 3's wide set with the ζ budget on the sums.
+OLD_WORSTCASE_SETS: dict[str, str] = {"budget": "sum_budget"}
 
 # Columns of these tables are read as text so "1" and "hw" stay labels, and a
 # verdict or reason is never turned into a number or NaN by type inference.
@@ -190,6 +195,9 @@ def load_campaign(folder: Path) -> CampaignData:
         name: _read_table(folder, name, required=name == "results.csv")
         for name in REQUIRED_COLUMNS
     }
+    for name in ("worstcase.csv", "worstcase_trajectories.csv"):
+        if tables[name] is not None:
+            tables[name]["set"] = tables[name]["set"].replace(OLD_WORSTCASE_SETS)
     traces = _read_traces(folder)
     files = ["manifest.json"] + [n for n, t in tables.items() if t is not None]
     files += [f"traces/{stem}.csv" for stem in traces]
