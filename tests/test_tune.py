@@ -306,7 +306,9 @@ def test_report_has_the_tune_section(small_run):
     best = pd.read_csv(out / "tune.csv").query("best")
     from reports.tables import format_value
 
-    assert f"{KI} = {format_value(best[KI].iloc[0])}" in html
+    # The optimum is named by the parameter's short name and unit (K_i [p.u./(Hz·s)]), in the headline too.
+    assert f"K_i = {format_value(best[KI].iloc[0])} p.u./(Hz·s)" in html.split('id="tune"')[0]
+    assert "Maximum number of iterations" not in html
 
 
 def test_benchmark_script_writes_its_rows_and_keeps_the_others(tmp_path):
