@@ -16,10 +16,11 @@ from pathlib import Path
 
 from .executors import Executor, make_executor
 from .kinds import kind_handler
-from .outputs import now_iso, package_versions, spec_hash
+from .outputs import now_iso, package_versions, spec_hash, study_hash
 from .progress import RunProgress
 from .spec import CampaignSpec, SpecError, spec_to_dict
 from .store import Store, StoreError
+from .threads import blas_threads_pinned
 
 __all__ = ["LONG_RESULTS", "SAMPLE_FRACTION", "Progress", "RunSummary", "flat_parameters", "run_campaign"]
 
@@ -113,7 +114,7 @@ def _reporter(progress: Progress | None) -> Callable[[int, int, float, float, bo
 def _manifest(spec: CampaignSpec, doc: dict, h: str, executor: Executor, previous: dict | None) -> dict:
     now = now_iso()
     m = {"campaign": spec.name, "description": spec.description, "kind": spec.kind, "origin": spec.origin,
-         "spec_hash": h, "seed": spec.seed, "spec": doc, "versions": package_versions(),
+         "spec_hash": h, "study_hash": study_hash(doc), "seed": spec.seed, "spec": doc, "versions": package_versions(),
          "started": now, "finished": None, "status": "running", "resumed": [], **executor.describe()}
     params = kind_handler(spec.kind).manifest_parameters(spec)
     m["parameters"] = flat_parameters(doc) if params is None else params
@@ -123,10 +124,15 @@ def _manifest(spec: CampaignSpec, doc: dict, h: str, executor: Executor, previou
     return m
 
 
+@blas_threads_pinned()
 def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = None, workers: int | None = None,
                  scheduler: str | None = None, dask: bool = False, resume: bool = False, force: bool = False,
                  progress: Progress | None = None, finalize: Callable[[Path], object] | None = None) -> RunSummary:
     """Run ``spec`` into the folder ``out``.
+
+    This process runs BLAS with :data:`~campaigns.threads.BLAS_THREADS` threads until the run
+    ends, as every worker does (:mod:`campaigns.threads`): the results are the same bits
+    whichever executor computes them.
 
     Parameters
     ----------
@@ -170,7 +176,7 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
         # Before the folder is touched: a scheduler that cannot be reached must cost nothing.
         executor = make_executor(workers, scheduler, dask, n_tasks=len(tasks))
     try:
-        done, previous = store.open(h, seed=spec.seed, resume=resume, force=force)
+        done, previous = store.open(h, seed=spec.seed, resume=resume, force=force, study=study_hash(doc))
         stale = handler.stale(done, p)
         if stale:
             raise StoreError(f"{out}: chunks={sorted(stale)[:3]}: not part of this spec's plan; use another --out "
@@ -185,16 +191,27 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
         seconds = p.seconds or {c: float(w) for c, w in weights.items()}
         work_total = sum(seconds.values()) if seconds else float(total)
         work_done = sum(seconds.get(c, 1.0) for c in done)
+        unit_work = work_total / total if total else 1.0
         tell = _reporter(progress)
         tell(completed, total, work_done, work_total, True)
 
-        def record(result) -> None:
-            nonlocal completed, computed, work_done, work_total
+        def record(result, total_now: int | None = None) -> None:
+            """Store one result; ``total_now``: the kind's revised count of the run's units.
+
+            An adaptive kind learns its count as it goes (tune: the polish evaluations).
+            Whatever a kind says, the totals never fall below what is done: progress is
+            bookkeeping and never ends a run.
+            """
+            nonlocal completed, computed, work_done, work_total, total
             weight = handler.store(store, result, p)
             completed += weight
             computed += 1
             planned, spent = handler.result_seconds(result, p, weight)
             work_done, work_total = work_done + spent, work_total - planned + spent
+            if total_now is not None:
+                work_total += (total_now - total) * unit_work
+                total = total_now
+            total, work_total = max(total, completed), max(work_total, work_done)
             # The first task's interval holds the workers' start-up (processes, imports), not its work.
             tell(completed, total, work_done, work_total, computed > 1 and spent >= SAMPLE_FRACTION * planned)
 
@@ -208,6 +225,9 @@ def run_campaign(spec: CampaignSpec, out: Path, *, executor: Executor | None = N
             if isinstance(exc, SpecError) and spec.origin and not exc.file:
                 raise exc.in_file(spec.origin) from None  # a worker found it: name the spec file too
             raise
+        if completed != total:  # an adaptive kind ended before its bound: every unit is done
+            total, work_total = completed, work_done
+            tell(completed, total, work_done, work_total, False)
         files = handler.finish(spec, p, store)
         signals = _signal_units(spec)
         manifest["units"] = _write_long_results(store, signals)

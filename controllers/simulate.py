@@ -15,7 +15,7 @@ from typing import Mapping
 import numpy as np
 
 from ._errors import UnstableLoopError
-from .loops import ClosedLoop
+from .loops import ClosedLoop, require_loop
 
 __all__ = ["Response", "PiecewiseConstant", "simulate", "step_input", "step_responses", "SimulationError"]
 
@@ -82,7 +82,12 @@ class PiecewiseConstant:
 
     @classmethod
     def step(cls, amplitude: float | np.ndarray, t_step: float, period: float, horizon: float) -> "PiecewiseConstant":
-        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` [s], on a ``period`` grid."""
+        """Step of ``amplitude`` (scalar or per scenario) at ``t_step`` >= 0 [s], on a ``period`` grid,
+        to ``horizon`` > 0 [s]."""
+        _check_time("step: t_step", t_step)
+        _check_time("step: horizon", horizon)
+        if not (np.isfinite(period) and period > 0):
+            raise SimulationError(f"step: period={period!r} must be > 0 [s]")
         k = round(t_step / period)
         if abs(k * period - t_step) > 1e-9:
             raise SimulationError(f"step: t_step={t_step!r} is not on the period={period!r} grid")
@@ -98,6 +103,16 @@ class PiecewiseConstant:
         return self.values[:, idx]
 
 
+def _check_time(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not value >= 0 \
+            or not np.isfinite(value):
+        raise SimulationError(f"{name}={value!r} must be a finite number >= 0 [s]")
+
+
+def _check_horizon(horizon: float) -> None:
+    _check_time("horizon", horizon)
+
+
 def _period_samples(period: float, dt: float) -> int:
     q = round(period / dt)
     if q < 1 or abs(q * dt - period) > 1e-9 * max(1.0, period):
@@ -109,9 +124,17 @@ def step_input(t: np.ndarray, amplitude: float | np.ndarray, t_step: float = 1.0
     """Step of ``amplitude`` (scalar or per-scenario array) applied at ``t_step`` [s].
 
     Returns shape (batch, n_samples); the step is on the first sample with t ≥ t_step
-    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly).
+    (tolerance 1e-9 s so that 1.0 on a 1 ms grid is hit exactly). ``t`` [s] is finite and
+    increasing, ``amplitude`` finite, ``t_step`` >= 0.
     """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise SimulationError(f"step_input: t={np.array2string(t, threshold=6)} must be finite and strictly "
+                              "increasing, shape (n_samples,) [s]")
+    _check_time("step_input: t_step", t_step)
     amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
+    if amp.ndim != 1 or not np.all(np.isfinite(amp)):
+        raise SimulationError(f"step_input: amplitude={amplitude!r} must be finite, a scalar or one per scenario")
     on = (t >= t_step - 1e-9).astype(float)
     return amp[:, None] * on[None, :]
 
@@ -209,6 +232,8 @@ def simulate(loop: ClosedLoop, inputs: Mapping[str, object], horizon: float,
     -------
     Response
     """
+    require_loop(loop, "simulate")
+    _check_horizon(horizon)
     if not allow_unstable and not loop.stable:
         raise UnstableLoopError(
             f"loop {loop.name!r} is unstable: spectral radius={loop.spectral_radius:.6f}, "
@@ -267,6 +292,8 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
     numpy.ndarray
         Shape (n_inputs, n_samples) [output unit per input unit], in ``loop.inputs`` order.
     """
+    require_loop(loop, "step_responses")
+    _check_horizon(horizon)
     if output not in loop.outputs:
         raise SimulationError(f"output={output!r} not in loop outputs {list(loop.outputs)}")
     if not loop.stable:
@@ -277,6 +304,8 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
     lift = _lifted_for(loop, (loop.outputs.index(output),), length, False)
     n_blocks = -(-n_samples // length)
     n, m = lift.a_l.shape[0], lift.reach_sum.shape[1]
+    if m > length:
+        return _adjoint_steps(loop, lift, output, n_blocks, length)[:, :n_samples]
     x = np.zeros((n_blocks, n, m))  # block-start states, one column per input channel
     power, k = lift.a_l, 1
     while k < n_blocks:
@@ -286,6 +315,26 @@ def step_responses(loop: ClosedLoop, output: str, horizon: float, period: float 
         power, k = power @ power, 2 * k
     y = np.matmul(lift.obs, x) + lift.steps  # (n_blocks, length, m) for the single output row
     return y.reshape(n_blocks * length, m)[:n_samples].T
+
+
+def _adjoint_steps(loop: ClosedLoop, lift: _Lifted, output: str, n_blocks: int, length: int) -> np.ndarray:
+    """Step responses of one output to every input from the output side: the rows C A^k of
+    block j are those of block j − 1 times A^L, then Markov parameters C A^k B and their
+    cumulative sum. n_blocks·L·n² + samples·n·m flops, against n_blocks·n²·m for the block
+    states of all m inputs: used when m exceeds the block length L."""
+    sys = loop.system
+    i = loop.outputs.index(output)
+    B = np.asarray(sys.B, float)
+    rows = np.empty((n_blocks, length, B.shape[0]))
+    rows[0] = lift.obs  # C A^k, k < L
+    for j in range(1, n_blocks):
+        np.matmul(rows[j - 1], lift.a_l, out=rows[j])
+    markov = rows.reshape(n_blocks * length, -1)[:-1] @ B  # C A^k B for k = 0 … N − 2
+    out = np.empty((n_blocks * length, B.shape[1]))
+    out[0] = np.asarray(sys.D, float)[i]
+    np.cumsum(markov, axis=0, out=out[1:])
+    out[1:] += out[0]
+    return out.T
 
 
 def _common_batch(sizes: dict[str, int]) -> int:
