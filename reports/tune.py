@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from . import tables
 from .figures import RC_PARAMS, figure_to_svg, label_axes
-from .html import Block, Section, _Builder, _section, _text
+from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 from .tune_summary import TuneFiles, read_tune, tune_lead
 from .units import UNIT_NOT_GIVEN, manifest_unit, parameter_label, parameter_unit
 
@@ -136,7 +136,7 @@ def _distinct_best(points: pd.DataFrame, params: list[str], n: int) -> pd.DataFr
     return feasible[~shown.duplicated()].head(n)
 
 
-def tune_section(b: _Builder) -> Section | None:
+def tune_section(b: SectionBuilder) -> Section | None:
     """The tune section: the answer in words, landscape heat map, best beside the reference, top points."""
     tune = read_tune(b.data)
     if tune is None:
@@ -147,7 +147,7 @@ def tune_section(b: _Builder) -> Section | None:
     counts = (f"{len(points)} points evaluated: {int((origin != 'landscape').sum())} by the search, "
               f"{int((origin == 'landscape').sum())} on the landscape grid; "
               f"{int((~points['stable'].astype(bool)).sum())} unstable.")
-    blocks: list[Block | None] = [_text(" ".join(tune_lead(tune))), _text(counts)]
+    blocks: list[Block | None] = [text_block(" ".join(tune_lead(tune))), text_block(counts)]
     if len(params) >= 2:
         blocks.append(b.figure(landscape_svg, points, params[0], params[1], summary.get("objective", "peak"),
                                (summary.get("reference") or {}).get("point", ""), unit=tune.unit,
@@ -164,4 +164,7 @@ def tune_section(b: _Builder) -> Section | None:
     table = tables.frame_table(top, f"The {len(top)} best feasible tunings (distinct to the printed digits)",
                                columns=cols, units={c: u for c, u in units.items() if u})
     blocks.append(Block("table", replace(table, source="tune.csv")))
-    return _section("tune", "Robust tuning", blocks)
+    return make_section("tune", "Robust tuning", blocks)
+
+
+register_section("tune", tune_section, 135)  # after the worst scenarios (130), before the benchmarks

@@ -14,9 +14,9 @@ import re
 import pytest
 
 from campaigns import cli
-from campaigns._values import MAX_MAGNITUDE, MIN_MAGNITUDE, SpecError, number
-from campaigns.spec_files import resolve_spec
-from campaigns.toml_io import spec_to_dict, to_toml
+from campaigns.spec.values import MAX_MAGNITUDE, MIN_MAGNITUDE, SpecError, number
+from campaigns.spec.spec_files import resolve_spec
+from campaigns.spec.toml_io import spec_to_dict, to_toml
 
 SPECS = ("sweep", "avr_reference", "tune", "table3")
 """One shipped spec per kind (sweep, tune, paper) and per source type (steps, noise, worst case)."""
