@@ -99,8 +99,8 @@ def test_objective_bad_input(cls, kw, value, needle):
 def test_a_spec_set_is_table3s_set_of_the_same_name(wset):
     # One vocabulary (issue 22): a spec's set = "box" / "sum_budget" is the set Table 3 names so,
     # built independently by campaigns.table3.table3_sets; the DOBC worst peaks agree to rounding.
-    from campaigns.paper import PAPER_SETTINGS, lfc_controllers
-    from campaigns.table3 import TABLE3_TESTS, table3_sets
+    from campaigns.kinds.paper import PAPER_SETTINGS, lfc_controllers
+    from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
     from worstcase import worst_peak
 
     s = PAPER_SETTINGS
