@@ -10,6 +10,7 @@ from .headline import Headline, build_headline
 from .html import REPORT_NAME, render_report
 from . import paper, replay, stress, tune  # noqa: F401,E402  (each kind's section module registers its sections)
 from .tidy import column_units, results_long, worstcase_document
+from .units import UNIT_NOT_GIVEN
 
 __all__ = [
     "render_report",
@@ -25,4 +26,5 @@ __all__ = [
     "safe_child",
     "safe_name",
     "UnsafePathError",
+    "UNIT_NOT_GIVEN",
 ]

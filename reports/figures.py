@@ -58,6 +58,9 @@ __all__ = [
     "worstcase_heatmap_svg",
     "margin_points_svg",
     "traces_svg",
+    "category_ticks",
+    "CHAR_WIDTH_EM",
+    "label_axes",
 ]
 
 #: Matplotlib settings used for every report figure (applied in a context,
@@ -69,7 +72,7 @@ PALETTE: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00
 
 #: One colour per disturbance set, the same in every figure (the step is black: it is the reference).
 SET_COLORS: dict[str, str] = {"step": "#000000", "box": "#D55E00", "ramp": "#E69F00", "tv": "#009E73",
-                              "budget": "#0072B2"}
+                              "sum_budget": "#0072B2"}
 
 # Controllers that appear in the paper keep one colour across all figures.
 _KNOWN_CONTROLLERS = {"Integral": PALETTE[0], "DOBC": PALETTE[1]}
@@ -276,8 +279,18 @@ def _figure(height: float = 3.4, nrows: int = 1, ncols: int = 1, width: float = 
     return fig, axes
 
 
-def _label_axes(ax, xlabel: str | None, ylabel: str | None, index: int = 0) -> None:
-    """Set axis labels and tag them (``gid``) so a test can find every value-axis label."""
+def label_axes(ax, xlabel: str | None, ylabel: str | None, index: int | str = 0) -> None:
+    """Set axis labels and tag them (``gid``) so a test can find every value-axis label.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes (a colour bar's too).
+    xlabel, ylabel : str or None
+        Labels ``name [unit]``; None leaves that axis unlabelled.
+    index : int or str, optional
+        Suffix of the ``gid`` (``xlabel-<index>``), unique within the figure.
+    """
     if xlabel is not None:
         ax.set_xlabel(xlabel, gid=f"xlabel-{index}")
     if ylabel is not None:
@@ -468,7 +481,7 @@ def _signal_plot(frame: pd.DataFrame, signal: str, title: str, key: str) -> str 
     colors = controller_colors(cols)
     for controller, col in cols.items():
         _plot(ax, frame["t"], frame[col], label=_label(controller), color=colors[controller])
-    _label_axes(ax, "t [s]", axis_label(signal))
+    label_axes(ax, "t [s]", axis_label(signal))
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
     return figure_to_svg(fig, key, title)
@@ -555,7 +568,7 @@ def disturbance_estimate_svg(frame: pd.DataFrame, title: str, key: str) -> str |
         clipped[f"{name} estimate d̂"] = (t, frame[estimate[controller]].to_numpy(dtype=float))
     reference = np.concatenate([frame[actual[c]].to_numpy(dtype=float) for c in both])
     _clip_spikes(ax, reference, clipped, "p.u.")
-    _label_axes(ax, "t [s]", axis_label("d_actual"))
+    label_axes(ax, "t [s]", axis_label("d_actual"))
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
     return figure_to_svg(fig, key, title)
@@ -598,8 +611,8 @@ def qfilter_bode_svg(bode: pd.DataFrame, key: str, omega_mark: float = 0.1) -> s
     for ax in (ax_gain, ax_phase):
         ax.set_xscale("log")
         ax.axvline(omega_mark, color="0.4", linestyle=":", linewidth=1.0)
-    _label_axes(ax_gain, None, "|Q| [dB]", 0)
-    _label_axes(ax_phase, "ω [rad/s]", "∠Q [deg]", 1)
+    label_axes(ax_gain, None, "|Q| [dB]", 0)
+    label_axes(ax_phase, "ω [rad/s]", "∠Q [deg]", 1)
     ax_gain.set_title("Q-filter Bode diagram")
     _legend_outside(fig, [ax_gain], ncols=min(len(lambdas), 6))
     return figure_to_svg(fig, key, "Q-filter Bode diagram")
@@ -607,7 +620,7 @@ def qfilter_bode_svg(bode: pd.DataFrame, key: str, omega_mark: float = 0.1) -> s
 
 @_report_style
 def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> str | None:
-    """Grouped bars per test: step peak beside the worst case of each set, log scale.
+    """Grouped bars per test: step peak beside the worst case of each set, linear scale.
 
     Parameters
     ----------
@@ -622,10 +635,10 @@ def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> st
     Returns
     -------
     str or None
-        SVG, or ``None`` if the controller has no finite positive peak.  The
-        y axis is logarithmic so that a step ten times below its worst case
-        is still a readable bar; a black tick marks a certified bound above
-        the attained peak.
+        SVG, or ``None`` if the controller has no finite positive peak.  The y axis is
+        linear, so bar lengths compare (a worst case ten times the step is ten times as
+        tall); every certified bound is a black line across its bar, on the bar's top when
+        the value is exact and above it when the search stopped with a gap.
     """
     rows = worstcase[worstcase["controller"] == controller]
     peaks = rows.pivot_table(index="test", columns="set", values="peak_hz", aggfunc="max")
@@ -647,15 +660,15 @@ def worstcase_bars_svg(worstcase: pd.DataFrame, controller: str, key: str) -> st
         ax.bar(xs[ok], heights[ok], width=width, label=_label(name), color=SET_COLORS.get(name))
         if name in bounds.columns:
             bnd = bounds.reindex(tests)[name].to_numpy(dtype=float)
-            above = ok & np.isfinite(bnd) & (bnd > heights * (1 + 1e-4))
-            if above.any():
-                ax.plot(xs[above], bnd[above], linestyle="none", marker="_", color="black",
-                        markersize=7, markeredgewidth=1.5, label=None if bound_labelled else "certified bound")
+            drawn = ok & np.isfinite(bnd)
+            if drawn.any():
+                ax.hlines(bnd[drawn], xs[drawn] - width / 2, xs[drawn] + width / 2, color="black", linewidth=1.6,
+                          label=None if bound_labelled else "certified bound")
                 bound_labelled = True
-    _plain_log_y(ax)
-    ax.set_xticks(x, [_label(t) for t in tests])
+    xlabel = category_ticks(ax, tests, "Table 3 test")
     ax.set_xlim(-0.6, len(tests) - 0.4)
-    _label_axes(ax, "Table 3 test", "peak |Δf| [Hz] (log scale)")
+    ax.set_ylim(bottom=0.0)
+    label_axes(ax, xlabel, "peak |Δf| [Hz]")
     title = f"Peak |Δf| per test, {controller}: the paper's step vs. the worst case in each set"
     ax.set_title(_label(title))
     _legend_outside(fig, [ax])
@@ -692,8 +705,8 @@ def worstcase_trajectory_svg(frame: pd.DataFrame, title: str, key: str) -> str |
     if "df" in frame.columns:
         _plot(ax_df, frame["t"], frame["df"], color="black", label="Δf")
         _mark_peak(ax_df, frame["t"].to_numpy(dtype=float), frame["df"].to_numpy(dtype=float))
-    _label_axes(ax_in, None, "ΔP − P_f [p.u.]", 0)
-    _label_axes(ax_df, "t [s]", "Δf [Hz]", 1)
+    label_axes(ax_in, None, "ΔP − P_f [p.u.]", 0)
+    label_axes(ax_df, "t [s]", "Δf [Hz]", 1)
     ax_in.set_title(_label(title))
     _legend_outside(fig, [ax_in, ax_df])
     return figure_to_svg(fig, key, title)
@@ -807,7 +820,7 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
                     label=axis_label(name))
         ax.set_title(_label(panel["title"]), fontsize=9.5, y=1.0)
         if col == 0:
-            _label_axes(ax, None, "ΔP − P_f [p.u.]", i)
+            label_axes(ax, None, "ΔP − P_f [p.u.]", i)
         if not has_df:
             continue
         ax_df = axes[row + 1, col]
@@ -822,13 +835,13 @@ def worstcase_grid_svg(panels: list[dict], title: str, key: str, ncols: int = 4)
             _plot(ax_df, t, y, color="black", linewidth=1.0, label="Δf")
             _mark_peak(ax_df, t, y, label=False)
         if col == 0:
-            _label_axes(ax_df, None, "Δf [Hz]", 100 + i)
+            label_axes(ax_df, None, "Δf [Hz]", 100 + i)
     _share_y(in_axes)
     _share_y(df_axes)
     bottom = [axes[kinds * ((i // ncols) + 1) - 1, i % ncols] for i in range(len(panels))
               if i + ncols >= len(panels)]
     for j, ax in enumerate(bottom):
-        _label_axes(ax, "t [s]", None, 200 + j)
+        label_axes(ax, "t [s]", None, 200 + j)
     for ax in in_axes + df_axes:
         # One y scale per row kind: the first column is labelled; only the bottom panel of a
         # column labels the shared x axis.
@@ -887,8 +900,8 @@ def traces_svg(frame: pd.DataFrame, title: str, key: str, max_signals: int = 4) 
     for i, (ax, (signal, lines)) in enumerate(zip(axes[:, 0], chosen, strict=True)):
         for name, col in lines:
             _plot(ax, frame["t"], frame[col], label=_label(name), color=colors[name])
-        _label_axes(ax, None, _label(axis_label(signal)), i)
-    _label_axes(axes[-1, 0], "t [s]", None, len(chosen))
+        label_axes(ax, None, _label(axis_label(signal)), i)
+    label_axes(axes[-1, 0], "t [s]", None, len(chosen))
     axes[0, 0].set_title(_label(title))
     _legend_outside(fig, axes[:, 0])
     return figure_to_svg(fig, key, title)
@@ -905,6 +918,50 @@ def _categories(values: pd.Series) -> list:
 
 def _tick(value: object) -> str:
     return f"{value:g}" if isinstance(value, (int, float, np.integer, np.floating)) else _label(value)
+
+
+def category_ticks(ax, cats: list, axis_label: str) -> str:
+    """Put one tick per category on the x axis so that no two labels overlap.
+
+    Labels sharing a word prefix (``test1`` … ``test16``) are shortened to what differs and
+    the prefix moves to the axis label; labels that would not fit side by side in the panel's
+    width (:data:`CHAR_WIDTH_EM` per character) stand upright.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    cats : list
+        Category values in axis order (positions 0, 1, ...).
+    axis_label : str
+        The axis label before shortening.
+
+    Returns
+    -------
+    str
+        The axis label to use (with the removed prefix named, e.g. ``"budget (Table 3 test) [no.]"``).
+    """
+    texts = [_tick(v) for v in cats]
+    prefix = re.match(r"[^\d]*", texts[0]).group(0) if texts else ""
+    if prefix and len(texts) > 1 and all(t.startswith(prefix) and t[len(prefix):].isdigit() for t in texts):
+        texts = [t[len(prefix):] for t in texts]
+        if prefix.strip() not in axis_label:
+            axis_label = f"{axis_label} ({prefix.strip()} number)"
+    ax.set_xticks(range(len(cats)), texts, rotation=90 if _crowded(ax, texts) else 0)
+    return axis_label
+
+
+#: Width of one tick-label character as a fraction of the font size (DejaVu Sans digits: 0.64).
+CHAR_WIDTH_EM = 0.64
+
+
+def _crowded(ax, texts: list[str]) -> bool:
+    """Whether horizontal labels (and a space each) would need more than the panel's width."""
+    fig_width_pt = ax.figure.get_figwidth() * 72.0
+    width_pt = ax.get_position().width * fig_width_pt
+    size = float(matplotlib.rcParams["xtick.labelsize"] if isinstance(matplotlib.rcParams["xtick.labelsize"], float | int)
+                 else matplotlib.rcParams["font.size"])
+    return sum(len(t) + 1.5 for t in texts) * CHAR_WIDTH_EM * size > width_pt
 
 
 @_report_style
@@ -983,7 +1040,7 @@ def worstcase_heatmap_svg(rows: pd.DataFrame, x: str, y: str, panel: str | None,
                 title += f", {name} = {_tick(pv)} {unit.rstrip(']')}".rstrip()
             ax.set_title(title, fontsize=9.5)
             n = r * len(pvalues) + c
-            _label_axes(ax, labels.get(x, x) if r == len(controllers) - 1 else None,
+            label_axes(ax, labels.get(x, x) if r == len(controllers) - 1 else None,
                         labels.get(y, y) if c == 0 else None, n)
     bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes, shrink=0.9)
     bar.set_label("worst peak |Δf| [Hz] (log scale)", gid="ylabel-bar")
@@ -1047,9 +1104,9 @@ def margin_points_svg(rows: pd.DataFrame, grid: list[str], labels: dict[str, str
                         va="center", color="0.35", fontsize=9)
         ax.axhline(1.0, color="0.3", linestyle="--", linewidth=1.0)
         _plain_log_y(ax)
-        ax.set_xticks(range(len(cats)), [_tick(v) for v in cats])
+        xlabel = category_ticks(ax, cats, labels.get(col, col))
         ax.set_xlim(-0.6, len(cats) - 0.4)
-        _label_axes(ax, labels.get(col, col), "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
+        label_axes(ax, xlabel, "margin k* [-] (log scale)" if i % ncols == 0 else None, i)
     fig.suptitle("Robustness margin k* of every stable grid point (dashed: k = 1, the set as given)")
     _legend_outside(fig, axes.flat[:1], loc="outside lower center")
     return figure_to_svg(fig, key, "Robustness margin over the grid")

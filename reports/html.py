@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -25,7 +27,9 @@ from .headline import build_headline
 from .paper import PAPER_TABLES
 from .sections import (Block, Progress, Section, SectionBuilder, draw_figures, make_section, register_section,
                        registered_sections, text_block)
-from .stress import is_stress
+from .stress import grid_columns, is_stress, point_name
+from .tune_summary import read_tune
+from .units import manifest_unit
 
 __all__ = ["render_report", "build_sections", "Section", "Block", "Progress", "REPORT_NAME", "PAPER_TABLES"]
 
@@ -57,18 +61,23 @@ def _provenance(b: SectionBuilder) -> Section | None:
     run = {k: m[k] for k in ("campaign", "description", "spec_hash", "seed", "started", "finished") if k in m}
     if (dur := _duration(m)) is not None:
         run["duration"] = dur
-    blocks: list[Block | None] = [Block("table", tables.mapping_table(run, "Run", "field"))]
+    blocks: list[Block | None] = [Block("table", replace(tables.mapping_table(run, "Run", "field"),
+                                                         source="manifest.json"))]
     for key, caption in (("versions", "Package versions"), ("parameters", "Named settings of the campaign")):
         if isinstance(m.get(key), dict) and m[key]:
-            blocks.append(Block("table", tables.mapping_table(m[key], caption)))
-    blocks.append(Block("table", tables.frame_table(_file_rows(b.data), "Input files (sha256 prefix)")))
+            blocks.append(Block("table", replace(tables.mapping_table(m[key], caption), source="manifest.json")))
+    blocks.append(Block("table", tables.frame_table(_file_rows(b.data), "Input files (sha256 prefix)",
+                                                    source="manifest.json")))
     return make_section("provenance", "Provenance", blocks)
 
 
 def _results_summary(b: SectionBuilder) -> Section | None:
-    if b.data.paper is not None or b.data.results.empty or is_stress(b):
+    # A tune folder's results.csv holds the optimum and the reference: the tune section shows them.
+    if b.data.paper is not None or b.data.results.empty or is_stress(b) or read_tune(b.data) is not None:
         return None
-    summaries = tables.controller_summary_tables(b.data.results, b.max_rows)
+    units = b.data.manifest.get("units")
+    summaries = tables.controller_summary_tables(b.data.results, b.max_rows,
+                                                 units if isinstance(units, dict) else None)
     blocks: list[Block | None] = [Block("table", t) for t in summaries]
     return make_section("summary", "Results per controller", blocks)
 
@@ -90,10 +99,20 @@ def _worst_scenarios(b: SectionBuilder) -> Section | None:
             continue
         b.used.add(stem)
         frame = b.data.traces[stem]
-        caption = (f"Scenario {rec['scenario']} (case {rec['case']}): peak |Δf| "
-                   f"{tables.format_value(rec['_peak'])} Hz with {rec['controller']}.")
-        blocks.append(b.figure(figures.traces_svg, frame, f"Scenario {rec['scenario']}", caption=caption))
+        name = _scenario_name(rec, grid_columns(b.data.manifest, res))
+        caption = (f"{name}: peak |Δf| {tables.format_value(rec['_peak'])} "
+                   f"{manifest_unit(b.data.manifest, 'df_max')} with {rec['controller']}.")
+        blocks.append(b.figure(figures.traces_svg, frame, name, caption=caption))
     return make_section("worst-scenarios", "Worst scenarios", blocks)
+
+
+def _scenario_name(rec: dict, grid: list[str]) -> str:
+    """A scenario as a person names it: its grid values, else its name (unless that is a hash) and case."""
+    if grid:
+        return point_name(rec, grid)
+    scenario = str(rec["scenario"])
+    named = not re.fullmatch(r"[0-9a-f]{12,64}", scenario)
+    return (f"Scenario {scenario} (case {rec['case']})" if named else f"Case {rec['case']}")
 
 
 def _benchmarks(b: SectionBuilder) -> Section | None:
@@ -123,14 +142,15 @@ def _all_results(b: SectionBuilder) -> Section | None:
     # results.csv is twice the width of the page.
     for campaign in dict.fromkeys(res["campaign"]):
         part = res[res["campaign"] == campaign]
-        filled = [c for c in tables.summary_columns(part)[2:] if part[c].notna().any()]
+        filled = [c for c in tables.summary_columns(part) if c not in ("scenario", "case") and part[c].notna().any()]
         columns = ["case", "scenario", "controller", *filled]
         table = tables.frame_table(part, f"results.csv, campaign {campaign}", columns=columns,
                                    max_rows=10 * b.max_rows)
         units = tidy.column_units(part, _single_units(b.data.manifest))
         header = (tuple(tables.Cell(f"{c} [{units[c]}]" if units.get(c) else c) for c in columns),)
         css = "wide" if len(columns) > 12 else ""
-        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, css=css, note=table.note)))
+        blocks.append(Block("table", tables.Table(table.caption, header, table.rows, css=css, note=table.note,
+                                                  source="results.csv")))
     return make_section("all-results", "All results", blocks, collapsed=True)
 
 

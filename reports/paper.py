@@ -117,9 +117,9 @@ def _table3(b: SectionBuilder) -> Section | None:
             blocks.append(Block("table", tables.comparison_table(off, "Other Table 3 quantities that do not match")))
     if wc is not None:
         for controller in dict.fromkeys(wc["controller"]):
-            caption = (f"{controller}: peak |Δf| per test under the step of Table 3 and the exact worst case "
-                       "inside each disturbance set (log scale; a black tick is a certified bound above the "
-                       "attained value).")
+            caption = (f"{controller}: peak |Δf| [Hz] per test under the step of Table 3 and the exact worst "
+                       "case inside each disturbance set (linear scale; the black line across each bar is its "
+                       "certified bound, on the bar's top where the value is exact).")
             blocks.append(b.figure(figures.worstcase_bars_svg, wc, controller, caption=caption))
     return make_section(sid, title, blocks)
 

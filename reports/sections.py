@@ -20,6 +20,7 @@ from plants.registry import Registry
 
 from .campaign import CampaignData
 from .robustness import worst_disturbances
+from .tables import fit_columns
 
 __all__ = ["SECTIONS", "Block", "PendingFigure", "Progress", "ReportSection", "Section", "SectionBuilder",
            "draw_figures", "make_section", "register_section", "registered_sections", "text_block"]
@@ -170,6 +171,10 @@ def draw_figures(sections: list[Section], progress: Progress | None) -> list[Sec
                 if svg is None:
                     continue
                 block = Block("figure", Markup(svg), block.caption)
+            if block.kind == "table":
+                # A table wider than the text column is transposed or split (reports.tables.fit_columns).
+                blocks += [Block("table", t, block.caption) for t in fit_columns(block.value)]
+                continue
             blocks.append(block)
         if blocks:
             out.append(Section(section.id, section.title, tuple(blocks), section.collapsed))

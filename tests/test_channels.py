@@ -104,7 +104,7 @@ _NO_BUDGET = object()
 def _spec(folder: Path, outputs='["df_1"]', replay="", extra="") -> Path:
     (folder / "grid3.py").write_text(MODEL, encoding="utf-8")
     path = folder / "spec.toml"
-    b_set, extra = ("box", "") if extra is _NO_BUDGET else ("budget", extra)
+    b_set, extra = ("box", "") if extra is _NO_BUDGET else ("sum_budget", extra)
     path.write_text(SPEC.format(outputs=outputs, replay=replay, extra=extra, b_set=b_set), encoding="utf-8")
     return path
 
@@ -119,6 +119,11 @@ def _old_paper_set(src: WorstCaseSource, k: float) -> JointSet:
         if src.set == "box":
             out.append(BudgetSet(name, grid, forecast=f, p_min=lo * f, p_max=hi * f))
             continue
+        if src.set == "sum_budget":
+            top = 1.0 + k * (src.load_max - 1.0) if ch == "load" else hi
+            out.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
+                                       p_min=(lo if ch == "load" else 1.0 - k) * f, p_max=top * f))
+            continue
         ramp, tv = getattr(src, f"ramp_{ch}"), getattr(src, f"tv_{ch}")
         out.append(BudgetSet.paper(name, grid, forecast=f, zeta_l=lo, zeta_u=hi,
                                    ramp=None if ramp is None else k * ramp,
@@ -128,10 +133,10 @@ def _old_paper_set(src: WorstCaseSource, k: float) -> JointSet:
 
 @pytest.mark.parametrize("kw", [
     {"set": "box", "budget": "test16"},
-    {"set": "budget", "budget": "test3"},
+    {"set": "sum_budget", "budget": "test3"},
     {"set": "ramp", "budget": "test16", "ramp_pv": 0.0165},
     {"set": "tv", "budget": "test16", "tv_pv": 0.05, "tv_load": 0.1},
-    {"set": "budget", "budget": "test7", "scale": 0.37},
+    {"set": "sum_budget", "budget": "test7", "scale": 0.37},
 ])
 def test_the_paper_set_is_a_channels_instance_equal_to_the_old_construction(kw):
     # Equal BudgetSets (every bound, per period) give the same LPs and closed forms, so the
@@ -361,7 +366,7 @@ zeta_u = 1.3
 ramp = 0.0165
 
 [sources.channels.dP_L]
-set = "budget"
+set = "sum_budget"
 forecast = 0.333
 zeta_l = 0.9
 zeta_u = 1.1

@@ -217,7 +217,7 @@ def test_comparison_beside_the_paper_tuning(small_run):
     assert float(steps.loc[steps["case"] == "test16", "reference"].iloc[0]) == pytest.approx(0.135, abs=3e-3)
     box = cmp[cmp["quantity"] == "Table 3 box set"]
     assert float(box["reference"].iloc[0]) == pytest.approx(1.371, abs=5e-4)
-    assert {"Table 3 ramp set", "Table 3 tv set", "Table 3 budget set"} <= set(cmp["quantity"])
+    assert {"Table 3 ramp set", "Table 3 tv set", "Table 3 sum_budget set"} <= set(cmp["quantity"])
 
 
 def test_resume_replays_without_recomputation(small_run, tmp_path):
@@ -342,7 +342,9 @@ def test_report_has_the_tune_section(small_run):
     best = pd.read_csv(out / "tune.csv").query("best")
     from reports.tables import format_value
 
-    assert f"{KI} = {format_value(best[KI].iloc[0])}" in html
+    # The optimum is named by the parameter's short name and unit (K_i [p.u./(Hz·s)]), in the headline too.
+    assert f"K_i = {format_value(best[KI].iloc[0])} p.u./(Hz·s)" in html.split('id="tune"')[0]
+    assert "Maximum number of iterations" not in html
 
 
 def test_benchmark_script_writes_its_rows_and_keeps_the_others(tmp_path):

@@ -19,7 +19,7 @@ outputs whose worst objective is sought (the worst over several is their maximum
     upper = 0.05
 
     [sources.channels.dP_PQ_1]        # ratio form: the paper's zeta x forecast
-    set = "budget"
+    set = "sum_budget"
     forecast = 0.3
     zeta_l = 0.8
     zeta_u = 1.2
@@ -57,7 +57,7 @@ from .worst_checks import check_periods, worst_objective
 __all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "DEFAULT_LP_BUDGET", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
            "check_channel_source", "parse_channel_source"]
 
-CHANNEL_SETS = ("box", "budget", "ramp", "tv")
+CHANNEL_SETS = ("box", "sum_budget", "ramp", "tv")
 """A channel's set: box only; box + budget; + ramp limit; + total-variation budget (as the paper's sets)."""
 
 COUPLING_TYPES = ("sum", "together")
@@ -76,7 +76,7 @@ class ChannelSet:
 
     Two forms. Deviation form: ``lower <= P - P_f <= upper`` per period [channel unit]
     (``set = "box"``, ``"ramp"`` or ``"tv"``; the budget is a ratio to the forecast, so
-    ``"budget"`` needs the ratio form). Ratio form (the paper's): ``forecast`` P_f and
+    ``"sum_budget"`` needs the ratio form). Ratio form (the paper's): ``forecast`` P_f and
     ``zeta_l <= 1 <= zeta_u``, the box ζ·P_f per period (``box_l``, ``box_u`` widen it) and,
     for ``budget``/``ramp``/``tv``, the budget ζˡ ≤ ΣP/ΣP_f ≤ ζᵘ.
 
@@ -118,6 +118,9 @@ class ChannelSet:
     def __post_init__(self) -> None:
         if self.set is None:
             raise SpecError(f"the channel has no set; give set = {' | '.join(CHANNEL_SETS)}", key="set", value=None)
+        if self.set == "budget":
+            raise SpecError("set 'budget' was renamed: use set = 'sum_budget' (the same set; sets are named as in "
+                            "Table 3: box, sum_budget, ramp, tv)", key="set", value=self.set)
         choice("set", self.set, CHANNEL_SETS)
         for k in ("lower", "upper", "zeta_l", "zeta_u", "box_l", "box_u"):
             object.__setattr__(self, k, optional(number, k, getattr(self, k)))
@@ -144,7 +147,7 @@ class ChannelSet:
         if not self.lower <= 0.0 <= self.upper:
             raise SpecError(f"must satisfy lower <= 0 <= upper={self.upper!r} (zero deviation is in the set)",
                             key="lower", value=self.lower)
-        if self.set == "budget":
+        if self.set == "sum_budget":
             raise SpecError("a budget is a ratio to the forecast: give forecast, zeta_l and zeta_u", key="set",
                             value=self.set)
 

@@ -227,19 +227,22 @@ def run_user_code(what: str, key: str, ref: str):
     return _user_code(what, key, ref)
 
 
-def _units(fn, system: ct.StateSpace) -> tuple[tuple[str, str], ...]:
-    """Every signal's unit: the model function's ``units`` (mapping or callable), else the harness's."""
+def _declared_unit(given, name: str) -> str | None:
+    if callable(given):
+        try:
+            return given(name)
+        except (KeyError, ValueError):
+            return None
+    return given.get(name) if isinstance(given, dict) else None
+
+
+def _units(fn, system: ct.StateSpace, signals: dict[str, str]) -> tuple[tuple[str, str], ...]:
+    """Every signal's unit: the model function's ``units`` (a mapping or a function of the name, in the
+    harness's or the model's own names: ``signals`` maps harness → own), else the harness's."""
     given = getattr(fn, "units", None)
     out = {}
     for name in (*system.input_labels, *system.output_labels):
-        unit = None
-        if callable(given):
-            try:
-                unit = given(name)
-            except (KeyError, ValueError):
-                unit = None
-        elif isinstance(given, dict):
-            unit = given.get(name)
+        unit = _declared_unit(given, name) or _declared_unit(given, signals.get(name, name))
         out[name] = str(unit) if unit else HARNESS_UNITS.get(name, UNIT_NOT_GIVEN)
     return tuple(sorted(out.items()))
 
@@ -337,7 +340,7 @@ def _nominal(model: str, nominal: str | None, params: dict, base_dir: str, fn, s
     return _clean_tf(ct.tf(g))
 
 
-def _model_type(system: ct.StateSpace, nominal) -> PlantType:
+def _model_type(system: ct.StateSpace, nominal, units: dict[str, str]) -> PlantType:
     closed = "u" not in system.input_labels
     inputs = tuple(i for i in system.input_labels if i != "u")
 
@@ -354,7 +357,8 @@ def _model_type(system: ct.StateSpace, nominal) -> PlantType:
     outputs = tuple(o for o in system.output_labels if o != "y") + (() if closed else ("u",))
     # Steps and noise analyse df; a closed loop without it is analysed by channels sources only.
     output = "df" if "df" in system.output_labels else system.output_labels[0]
-    return PlantType("model", dict, {}, inputs, output, 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed)
+    return PlantType("model", dict, {}, inputs, output, 1e-3, 30.0, loop, make_dobc, outputs=outputs, closed=closed,
+                     units=units)
 
 
 @lru_cache(maxsize=32)
@@ -391,8 +395,9 @@ def _load(model: str, signals: tuple, parameters: tuple, nominal: str | None, ba
     signature += file_signature(tuple(paths[n_model:]))
     if nom is not None and relative_degree(nom) < 0:
         raise SpecError("the DOBC nominal model is improper", key="nominal", value=nominal or model)
-    return LoadedModel(system, nom, _model_type(system, nom), model_file_hashes(files), tuple(paths), signature,
-                       _units(fn, system))
+    units = _units(fn, system, dict(signals))
+    return LoadedModel(system, nom, _model_type(system, nom, dict(units)), model_file_hashes(files), tuple(paths),
+                       signature, units)
 
 
 _GENERATION: dict[tuple, int] = {}
