@@ -33,6 +33,8 @@ from ._values import SpecError, array_of_tables, build, check_keys, choice, hint
 from .campaign_spec import CampaignSpec, OutputSpec, StressSpec
 from .controller_spec import parse_controller
 from .grid import check_grid_path, parse_grid
+from .limits_kind import check_limited
+from .limits_spec import limits_dict
 from .loop_spec import parse_loop
 from .outputs import write_table_outputs
 from .paper import SettingsError, TableOutput, check_loops
@@ -330,6 +332,7 @@ class SweepKind(CampaignKind):
             # Resolved explicitly, so `show` and the spec hash name every metric computed.
             object.__setattr__(spec, "metrics", ptype.metrics)
         self.check_stress(spec)
+        check_limited(spec)
         if spec.plant.model is not None:
             _check_model_loops(spec)
         else:
@@ -420,7 +423,7 @@ class SweepKind(CampaignKind):
                 raise SpecError(f"must be < loop.horizon={spec.loop.horizon!r}", key=f"{key}.t_step", value=s.t_step)
 
     def to_dict(self, spec, out):
-        out["plant"] = _plant_dict(spec.plant)
+        out["plant"] = _plant_dict(spec.plant) | limits_dict(spec.plant)
         out["loop"] = _plain(spec.loop)
         if spec.controllers:
             out["controllers"] = [{"name": c.name, "type": c.type, **c.gains()} for c in spec.controllers]

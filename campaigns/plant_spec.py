@@ -20,9 +20,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, fields, replace
 
-from controllers import PLANT_TYPES, ControllerError, PlantType, preset_plant_type
+from controllers import PLANT_TYPES, ControllerError, LimitElement, PlantType, preset_plant_type
 
 from ._values import SpecError, check_keys, choice, hint, number, string, table_of
+from .limits_spec import parse_limits
 from .user_models import HARNESS_SIGNALS, load_plant_model
 
 __all__ = ["PLANT_PRESETS", "MODEL_KIND", "PlantSpec", "parse_plant"]
@@ -30,7 +31,7 @@ __all__ = ["PLANT_PRESETS", "MODEL_KIND", "PlantSpec", "parse_plant"]
 MODEL_KIND = "model"
 """The plant kind of a user model."""
 
-MODEL_KEYS = ("model", "signals", "parameters", "nominal", "files")
+MODEL_KEYS = ("model", "signals", "parameters", "nominal", "files", "limits")
 """Keys of the model form of ``[plant]``."""
 
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
@@ -68,6 +69,9 @@ class PlantSpec:
         module's source relative to its import root) → the sha256 of its bytes, sorted; filled in when the spec is read. Given in a spec, the files must
         still have this content. Part of the spec hash: an edited model module or a replaced
         ``.npz``/``.mat`` file is another spec, so ``--resume`` never reuses its results.
+    limits : tuple of LimitElement
+        ``[[plant.limits]]``: limit elements on signals of the loop (:mod:`campaigns.limits_spec`),
+        in the order given; part of the identity (and so of the spec hash).
     base_dir : str
         Folder the model reference is relative to (the spec's folder); not part of the identity.
     """
@@ -79,9 +83,13 @@ class PlantSpec:
     parameters: tuple[tuple[str, object], ...] = ()
     nominal: str | None = None
     files: tuple[tuple[str, str], ...] = ()
+    limits: tuple[LimitElement, ...] = ()
     base_dir: str = field(default=".", compare=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "limits", tuple(self.limits))
+        if not all(isinstance(el, LimitElement) for el in self.limits):
+            raise SpecError("must be limit elements ([[plant.limits]])", key="limits", value=self.limits)
         if self.model is not None:
             self._check_model()
             return
@@ -164,14 +172,15 @@ def parse_plant(raw: dict, base_dir: str = ".") -> PlantSpec:
     """``[plant]`` → :class:`PlantSpec` (keys prefixed ``plant.`` in errors)."""
     t = table_of("plant", raw)
     try:
+        limits = parse_limits(t)
         if "model" in t:
             check_keys(t, MODEL_KEYS)
             signals = table_of("signals", t.get("signals", {}))
             params = table_of("parameters", t.get("parameters", {}))
             files = table_of("files", t.get("files", {}))
             return PlantSpec(None, (), t["model"], tuple(signals.items()), tuple(params.items()), t.get("nominal"),
-                             tuple(files.items()), base_dir)
+                             tuple(files.items()), limits, base_dir)
         preset = t.get("preset", "APPENDIX_A_LFC")
-        return PlantSpec(preset, tuple((k, v) for k, v in t.items() if k != "preset"))
+        return PlantSpec(preset, tuple((k, v) for k, v in t.items() if k not in ("preset", "limits")), limits=limits)
     except SpecError as exc:
         raise exc.within("plant") from None

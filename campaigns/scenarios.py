@@ -45,6 +45,7 @@ import pandas as pd
 
 from controllers import (
     ControllerError,
+    LimitedLoop,
     PiecewiseConstant,
     SettlingBand,
     iae,
@@ -58,6 +59,7 @@ from controllers import (
     rocof,
     settling_time,
     simulate,
+    simulate_limited,
 )
 
 from ._values import SpecError
@@ -441,7 +443,7 @@ def _simulate_batch(loop, ptype, items: list[Item], ctx: ChunkContext) -> tuple[
     pcs = {k: PiecewiseConstant(period, v) for k, v in vals.items()}
     out, sensed = ptype.output, ptype.tracking
     outs = (out, sensed) if sensed else (out,)
-    r = simulate(loop, pcs, horizon, outs)
+    r = (simulate_limited if isinstance(loop, LimitedLoop) else simulate)(loop, pcs, horizon, outs)
     y = r[out]
     # A tracking loop has one reference input; its final value is the set-point of the indices.
     final = vals[inputs[0]][:, -1] if sensed else None
@@ -539,6 +541,13 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
     return row, traces
 
 
+def _limited():
+    """:mod:`campaigns.limits_kind`, which builds on this module (imported where a row has limits)."""
+    from . import limits_kind
+
+    return limits_kind
+
+
 def _describe(item: Item, ctx: ChunkContext, stable: bool, radius: float) -> dict:
     s = item.scenario
     src = s.source
@@ -584,7 +593,8 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
     for key, members in groups.items():
         loop = closed_loop(*key)
         stable, radius = bool(loop.stable), float(loop.spectral_radius)
-        ptype = members[0].scenario.plant.plant_type()
+        plant = members[0].scenario.plant
+        ptype = plant.plant_type()
         metrics: dict[str, dict] = {}
         if not stable:
             metrics = {it.id: _nan_metrics(it, ctx) for it in members}
@@ -593,14 +603,15 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
             for it in members:
                 src = it.scenario.source
                 if isinstance(src, (WorstCaseSource, InputWorstCase)):
-                    metrics[it.id], tr = _worst(loop, it, ctx)
+                    metrics[it.id], tr = (_limited().limited_worst if plant.limits else _worst)(loop, it, ctx)
                     traces.update(tr)
                     continue
                 bkey = (src.type, it.scenario.loop.horizon, it.scenario.loop.settling_band,
                         getattr(src, "sample_time", None))
                 batches.setdefault(bkey, []).append(it)
+            sim_loop = _limited().limited_loop_of(*key) if plant.limits and batches else loop
             for batch in batches.values():
-                values, tr = _simulate_batch(loop, ptype, batch, ctx)
+                values, tr = _simulate_batch(sim_loop, ptype, batch, ctx)
                 metrics.update({it.id: v for it, v in zip(batch, values)})
                 traces.update(tr)
         rows += [_describe(it, ctx, stable, radius) | metrics[it.id] for it in members]

@@ -298,7 +298,9 @@ def item_seconds(item) -> float:
     if channels is None:
         return SECONDS_PER_ROW + samples * SECONDS_PER_SAMPLE
     periods = (sc.source.set_horizon - sc.source.t0) / sc.source.tau
-    return SECONDS_PER_ROW + worst_case_seconds(periods, samples, channels)
+    # With limits the MILP certificate dominates; its time limit bounds it.
+    limited = sc.source.milp_time_limit if sc.plant.limits else 0.0
+    return SECONDS_PER_ROW + worst_case_seconds(periods, samples, channels) + limited
 
 
 def _estimate(costs, workers: int, seconds: float, rows: int) -> SizeEstimate:

@@ -16,10 +16,11 @@ import dataclasses
 import inspect
 import re
 
-from controllers import CONTROLLER_TYPES, PLANT_TYPES
+from controllers import CONTROLLER_TYPES, LIMIT_TYPES, PLANT_TYPES
 
 from .campaign_spec import OutputSpec, StressSpec
 from .kinds import CAMPAIGN_KINDS, PAPER_TABLE_NAMES
+from .limits_spec import BAND_TYPES, LIMITS_SUMMARY
 from .loop_spec import LoopSpec
 from .plant_spec import MODEL_KEYS, PlantSpec
 from .settings import PaperSettings
@@ -82,6 +83,18 @@ def _class_rows(cls: type, skip: tuple[str, ...] = ()) -> list[tuple[str, str, s
             if f.name not in skip and f.init]
 
 
+def _limits_section() -> list[str]:
+    lines = ["## `[[plant.limits]]` (sweep)", "", _cell(LIMITS_SUMMARY), ""]
+    for kind, cls in LIMIT_TYPES.items():
+        rows = [("type", "required", f"`\"{kind}\"`.")]
+        for key, default, meaning in _class_rows(cls):
+            if kind in BAND_TYPES and key in ("lower", "upper"):
+                default = f"`{'-inf' if key == 'lower' else 'inf'}` (omitted: unbounded)"
+            rows.append((key, default, meaning))
+        lines += [f"### `type = \"{kind}\"`", "", _cell(inspect.getdoc(cls).split("\n\n")[0]), ""] + _table(rows)
+    return lines
+
+
 def spec_reference() -> str:
     """The Markdown reference of every spec key (the text of ``docs/spec-reference.md``)."""
     lines = ["# Campaign spec reference", "",
@@ -120,6 +133,7 @@ def spec_reference() -> str:
               "module or a replaced `.npz`/`.mat` file changes the spec hash, so `--resume` never reuses its results.",
               "A grid point whose loop is unstable is a row with `stable = false`; a spec whose every loop is unstable",
               "is refused.", ""]
+    lines += _limits_section()
     lines += ["## `[loop]`", ""] + _table(_class_rows(LoopSpec))
     lines += ["## `[[controllers]]`", "", "Every entry has `name` and `type`; the keys of each type:", ""]
     for r in CONTROLLER_TYPES.values():

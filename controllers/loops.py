@@ -40,6 +40,7 @@ __all__ = [
     "lab_dobc",
     "close_loop",
     "plant_loop",
+    "plant_blocks",
     "rename_signals",
     "require_loop",
     "IDEAL_DERIVATIVE_N",
@@ -384,6 +385,42 @@ def lab_dobc(params: LabParameters = PAPER_LAB, order: int = 2, lam: float = 0.0
     return DOBC(QFilter(order, lam), ct.tf(lab_plant(params)))
 
 
+def plant_blocks(plant: ct.StateSpace, base: Integral | PID, dobc: DOBC | None = None
+                 ) -> tuple[list[ct.StateSpace], list[str], list[str]]:
+    """The diagram :func:`plant_loop` closes: blocks, disturbance inputs and loop outputs.
+
+    The blocks carry the named signals ``u_b`` (base controller output), ``u`` (control
+    input) and, with DOBC, ``d_hat``; the measurement is cut as ``y`` → ``m`` (as
+    :func:`close_loop` expects), so a caller may tap any of them (limits, see
+    :func:`controllers.limited_loop`).
+
+    Raises
+    ------
+    ControllerError
+        As :func:`plant_loop`.
+    """
+    plant = _as_state_space(plant, "plant")
+    if not plant.isctime(strict=True):
+        raise ControllerError(f"plant_loop: plant dt={plant.dt!r}: the plant must be continuous")
+    for sig, labels in (("u", plant.input_labels), ("df", plant.output_labels)):
+        if sig not in labels:
+            raise ControllerError(f"plant_loop: signal {sig!r} missing; the plant has {list(labels)}")
+    disturbances = [i for i in plant.input_labels if i != "u"]
+    if not disturbances:
+        raise ControllerError("plant_loop: the plant has no disturbance input besides 'u'")
+    outputs = list(plant.output_labels) + ["u"]
+    blocks = [ct.ss(plant.A, plant.B, plant.C, plant.D, inputs=list(plant.input_labels),
+                    outputs=list(plant.output_labels), name="plant"),
+              ct.ss(-_controller_ss(base), inputs=["m"], outputs=["u_b"], name="base"),
+              _gain(1.0, "df", "y", "sensor")]
+    if dobc is None:
+        blocks.append(_gain(1.0, "u_b", "u", "u_sum"))
+    else:
+        blocks += [dobc.observer(y="m", u="u"), ct.summing_junction(["u_b", "-d_hat"], "u", name="u_sum")]
+        outputs.append("d_hat")
+    return blocks, disturbances, outputs
+
+
 def plant_loop(plant: ct.StateSpace, base: Integral | PID, dobc: DOBC | None = None, *, delay: float = 0.0,
                dt: float = DEFAULT_DT, name: str = "model") -> ClosedLoop:
     """Close a user's open plant with a base controller (+ DOBC) on its delayed output ``df``.
@@ -406,25 +443,7 @@ def plant_loop(plant: ct.StateSpace, base: Integral | PID, dobc: DOBC | None = N
         Inputs: the plant's inputs other than ``u``; outputs: the plant's outputs, ``u`` and,
         with DOBC, ``d_hat``.
     """
-    plant = _as_state_space(plant, "plant")
-    if not plant.isctime(strict=True):
-        raise ControllerError(f"plant_loop: plant dt={plant.dt!r}: the plant must be continuous")
-    for sig, labels in (("u", plant.input_labels), ("df", plant.output_labels)):
-        if sig not in labels:
-            raise ControllerError(f"plant_loop: signal {sig!r} missing; the plant has {list(labels)}")
-    disturbances = [i for i in plant.input_labels if i != "u"]
-    if not disturbances:
-        raise ControllerError("plant_loop: the plant has no disturbance input besides 'u'")
-    outputs = list(plant.output_labels) + ["u"]
-    blocks = [ct.ss(plant.A, plant.B, plant.C, plant.D, inputs=list(plant.input_labels),
-                    outputs=list(plant.output_labels), name="plant"),
-              ct.ss(-_controller_ss(base), inputs=["m"], outputs=["u_b"], name="base"),
-              _gain(1.0, "df", "y", "sensor")]
-    if dobc is None:
-        blocks.append(_gain(1.0, "u_b", "u", "u_sum"))
-    else:
-        blocks += [dobc.observer(y="m", u="u"), ct.summing_junction(["u_b", "-d_hat"], "u", name="u_sum")]
-        outputs.append("d_hat")
+    blocks, disturbances, outputs = plant_blocks(plant, base, dobc)
     open_sys = ct.interconnect(blocks, inputs=disturbances + ["m"], outputs=outputs + ["y"])
     return close_loop(open_sys, disturbances, outputs, name=f"{name} {_label('', base, dobc, delay).strip()}",
                       dt=dt, delay=delay)
