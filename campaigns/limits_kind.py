@@ -29,6 +29,7 @@ Step and noise rows of a limited plant are simulated with the limits
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -73,8 +74,9 @@ def check_limited(spec) -> None:
     worst = [s for s in spec.sources if isinstance(s, (WorstCaseSource, InputWorstCase))]
     if not plant.limits:
         for s in worst:
+            defaults = {f.name: f.default for f in dataclasses.fields(s)}
             for key in SEARCH_KEYS:
-                if getattr(s, key) != getattr(type(s), key):
+                if getattr(s, key) != defaults[key]:
                     raise SpecError("is only used with [[plant.limits]]", key=f"sources.{s.name}.{key}",
                                     value=getattr(s, key))
         return
@@ -94,7 +96,7 @@ def check_limited(spec) -> None:
     for design in designs({c.name: c for c in spec.controllers}) or [Design(CLOSED_LOOP_ROW, None)]:
         name = design.name if design.base is not None else None
         for i, el in enumerate(plant.limits):
-            check_signal(plant, el, i, name, design.dobc is not None)
+            check_signal(plant, el, i, name)
         try:
             limited_loop_of(plant, spec.loop.dt, spec.loop.delay, design)
         except LimitError as exc:

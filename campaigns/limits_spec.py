@@ -22,9 +22,8 @@ signal it acts on (``signal``) and the element's values::
 Elements on one signal act in the order given. Limits act on deviations from the operating
 point, so a band must contain 0. Which signals a loop computes depends on the plant and the
 controller (:func:`limitable_signals`): the LFC loop's governor and diesel chain
-(:data:`controllers.LFC_LIMIT_SIGNALS`), its base controller output ``u_b`` and, with DOBC,
-the disturbance estimate ``d_hat``; an open user model's ``u``, ``u_b`` and ``d_hat``. A
-closed-loop model and the AVR and lab loops offer none.
+(:data:`controllers.LFC_LIMIT_SIGNALS`) and its base controller output ``u_b``; an open user
+model's ``u`` and ``u_b``. A closed-loop model and the AVR and lab loops offer none.
 
 Every bad entry is one :class:`~campaigns.spec.SpecError` line naming ``plant.limits[i].KEY``:
 an unknown type or signal (with the closest name), a negative or zero rate, a negative width,
@@ -47,17 +46,18 @@ from controllers.loops import plant_blocks
 from ._values import SpecError, array_of_tables, check_keys, choice, hint, integer, number, positive, string
 
 __all__ = ["MAX_SIMULATIONS", "SEARCH_SEEDS", "MILP_TIME_LIMIT", "CERTIFIED_GAP", "SEARCH_KEYS", "check_search", "LIMITS_SUMMARY",
-           "BAND_TYPES", "DOBC_SIGNALS", "LFC_SIGNALS", "MODEL_SIGNALS", "limit_keys", "parse_limits",
+           "BAND_TYPES", "LFC_SIGNALS", "MODEL_SIGNALS", "limit_keys", "parse_limits",
            "limits_dict", "limit_label", "known_signals", "limitable_signals", "check_signal", "limited_loop_for"]
 
 BAND_TYPES = ("saturation", "energy_limit")
 """Element types with a band ``lower``/``upper``; an omitted side is unbounded."""
-LFC_SIGNALS = LFC_LIMIT_SIGNALS + ("u_b", "d_hat")
-"""Signals of the LFC loop a limit may act on (``d_hat`` only with DOBC)."""
-MODEL_SIGNALS = ("u", "u_b", "d_hat")
-"""Signals of an open user model's loop a limit may act on (``d_hat`` only with DOBC)."""
-DOBC_SIGNALS = ("d_hat",)
-"""Signals only a DOBC loop computes."""
+LFC_SIGNALS = LFC_LIMIT_SIGNALS + ("u_b",)
+"""Signals of the LFC loop a limit may act on: the governor and diesel chain and the base controller's output."""
+MODEL_SIGNALS = ("u", "u_b")
+"""Signals of an open user model's loop a limit may act on: the control input and the base controller's output.
+
+DOBC's estimate ``d_hat`` is none: a spec's DOBC always comes with its base controller's own
+row, whose loop has no ``d_hat``, so a limit on it could never hold for every row."""
 
 
 MAX_SIMULATIONS = 400
@@ -88,7 +88,7 @@ def check_search(src) -> None:
 LIMITS_SUMMARY = (
     "Limit elements on named signals of the loop, applied at every sample in the order given (several on one "
     "signal form a chain). Signals: the `lfc` loop's " + ", ".join(f"`{x}`" for x in LFC_SIGNALS)
-    + "; an open user model's " + ", ".join(f"`{x}`" for x in MODEL_SIGNALS) + " (`d_hat` only in a DOBC loop). "
+    + "; an open user model's " + ", ".join(f"`{x}`" for x in MODEL_SIGNALS) + ". "
     "Limits act on deviations from the operating point: a band must contain 0. The paper's diesel unit: "
     "`controllers.DIESEL_LIMITS` (deadband 0.072 Hz on `df_gov`, rate limit 1 p.u./s and saturation ±0.5 p.u. on "
     "`dP_DG`, cited in `controllers.limits`). With limits a worst-case source's row brackets the worst peak: "
@@ -170,39 +170,37 @@ def limits_dict(plant) -> dict:
 def known_signals(plant) -> tuple[str, ...]:
     """Every signal name a limit on this plant could mean (for the closest-name hint)."""
     if plant.model is None:
-        return LFC_SIGNALS if plant.plant_type().name == "lfc" else ()
+        ptype = plant.plant_type()
+        return tuple(dict.fromkeys((*LFC_SIGNALS, "d_hat", *ptype.outputs))) if ptype.name == "lfc" else ()
     from .user_models import load_plant_model
 
     system = load_plant_model(plant).system
-    return tuple(dict.fromkeys((*MODEL_SIGNALS, *system.input_labels, *system.output_labels)))
+    return tuple(dict.fromkeys((*MODEL_SIGNALS, "d_hat", *system.input_labels, *system.output_labels)))
 
 
-def limitable_signals(plant, dobc: bool) -> tuple[str, ...]:
-    """The signals a limit may act on in this plant's loop with (``dobc``) or without DOBC."""
+def limitable_signals(plant) -> tuple[str, ...]:
+    """The signals a limit may act on in this plant's loop (with any controller)."""
     if plant.model is None:
-        names = LFC_SIGNALS if plant.plant_type().name == "lfc" else ()
-    else:
-        names = () if plant.plant_type().closed else MODEL_SIGNALS
-    return tuple(s for s in names if dobc or s not in DOBC_SIGNALS)
+        return LFC_SIGNALS if plant.plant_type().name == "lfc" else ()
+    return () if plant.plant_type().closed else MODEL_SIGNALS
 
 
-def check_signal(plant, el: LimitElement, i: int, controller: str | None, dobc: bool) -> None:
+def check_signal(plant, el: LimitElement, i: int, controller: str | None) -> None:
     """Refuse a limit on a signal that is unknown, or that the loop of ``controller`` does not compute."""
     key = f"plant.limits[{i}].signal"
-    can = limitable_signals(plant, dobc)
+    can = limitable_signals(plant)
     if el.signal in can:
         return
     who = f"the loop of controller {controller!r}" if controller else f"the {plant.kind} loop"
-    if not limitable_signals(plant, True):
+    if not can:
         why = ("a closed-loop model feeds no signal back" if plant.model is not None
                else "limits act on the lfc loop and on open user models")
         raise SpecError(f"{who} has no signal a limit can act on ({why})", key=key, value=el.signal)
     if el.signal not in known_signals(plant):
         raise SpecError(f"is not a signal of the {plant.kind} loop; {hint(el.signal, known_signals(plant))}",
                         key=key, value=el.signal)
-    only = " (only a DOBC loop computes it)" if el.signal in DOBC_SIGNALS else ""
-    raise SpecError(f"{who} does not compute it as a signal a limit can act on{only}; it has "
-                    f"{', '.join(can)}", key=key, value=el.signal)
+    raise SpecError(f"{who} does not compute it as a signal a limit can act on; it has {', '.join(can)}", key=key,
+                    value=el.signal)
 
 
 @lru_cache(maxsize=16)
@@ -221,7 +219,7 @@ def limited_loop_for(plant, dt: float, delay: float, base, dobc, linear) -> Limi
         The same loop without limits, as the linear engine builds it (the limited loop's
         linear part, bit for bit).
     """
-    tapped = limitable_signals(plant, dobc is not None)
+    tapped = limitable_signals(plant)
     if plant.model is None:
         blocks = lfc_blocks(plant.params(), base, dobc)
         inputs = list(linear.inputs)
