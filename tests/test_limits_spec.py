@@ -135,12 +135,10 @@ def _one_error_line(capsys) -> str:
 
 @pytest.mark.parametrize(("what", "fields", "message"), BAD, ids=[b[0] for b in BAD])
 def test_validate_and_run_refuse_a_bad_limit_in_one_line(tmp_path, capsys, what, fields, message):
-    path = _write(tmp_path, **fields)
-    assert cli.main(["validate", str(path)]) == 2
-    assert _one_error_line(capsys).startswith(f"wc-campaign: error: {path}: {message}")
-    out = tmp_path / "out"
-    assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 2
-    assert _one_error_line(capsys).startswith(f"wc-campaign: error: {path}: {message}")
+    path, out = _write(tmp_path, **fields), tmp_path / "out"
+    for command in (["validate"], ["run", "--out", str(out), "--quiet", "--workers", "1"]):
+        assert cli.main([command[0], str(path), *command[1:]]) == 2, command
+        assert _one_error_line(capsys).startswith(f"wc-campaign: error: {path}: {message}"), command
     assert not out.exists()
 
 
@@ -212,18 +210,6 @@ upper = 0.05
 dt = 0.01
 horizon = 10.0
 
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
 [[sources]]
 name = "step"
 type = "steps"
@@ -231,9 +217,10 @@ dP_L = 0.1
 """
 
 
-def _model_spec(signal: str, controllers: str = "DOBC Integral"):
+def _model_spec(signal: str):
     doc = tomllib.loads(MODEL.format(signal=signal))
-    doc["controllers"] = [c for c in doc["controllers"] if c["name"] in controllers.split()]
+    doc["controllers"] = [{"name": "DOBC", "type": "dobc", "base": "Integral", "q_order": 3, "q_lambda": 0.01},
+                          {"name": "Integral", "type": "integral", "K_i": 0.2}]
     return parse_spec(doc, base_dir=str(ROOT / "examples"))
 
 
