@@ -219,7 +219,10 @@ def limited_loop_for(plant, dt: float, delay: float, base, dobc, linear) -> Limi
         The same loop without limits, as the linear engine builds it (the limited loop's
         linear part, bit for bit).
     """
-    tapped = limitable_signals(plant)
+    # The LFC loop taps the engine's signals (its split loop is lfc_limited_loop's, float for float) and
+    # any other only when a limit acts on it.
+    used = {el.signal for el in plant.limits}
+    tapped = tuple(s for s in limitable_signals(plant) if s in used or (plant.model is None and s in LFC_LIMIT_SIGNALS))
     if plant.model is None:
         blocks = lfc_blocks(plant.params(), base, dobc)
         inputs = list(linear.inputs)

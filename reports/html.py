@@ -518,6 +518,12 @@ def _tune(b: _Builder) -> Section | None:
     return tune_section(b)
 
 
+def _limits(b: _Builder) -> Section | None:
+    from .limits import limits_section  # builds on the blocks above
+
+    return limits_section(b)
+
+
 def _benchmarks(b: _Builder) -> Section | None:
     bench = b.data.benchmarks
     if bench is None or bench.empty:
@@ -611,7 +617,7 @@ def build_sections(data: CampaignData, *, max_rows: int = 50, worst_scenarios: i
     """
     b = _Builder(data, max_rows, worst_scenarios)
     makers = (_paper_summary, _table1, _table2, _table3, _table4, _hardware, _other_paper_tables,
-              _worstcase_traces, _results_summary, _stress_summary, _stress_heatmap, _margins,
+              _worstcase_traces, _results_summary, _limits, _stress_summary, _stress_heatmap, _margins,
               _worst_scenarios, _tune, _benchmarks, _other_traces, _all_results, _provenance)
     return _draw_figures([s for s in (make(b) for make in makers) if s is not None], progress)
 

@@ -175,7 +175,7 @@ def test_shipped_spec_round_trips_through_toml(name):
 def test_shipped_campaigns_are_the_expected_set():
     specs = {n: resolve_spec(n) for n in shipped_specs()}
     assert set(specs) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress", "sweep", "avr_reference",
-                          "pv_diesel_battery", "tune", "tune_tv"}
+                          "pv_diesel_battery", "tune", "tune_tv", "table3_limits"}
     assert specs["sweep"].kind == "sweep"
     assert specs["paper"].tables == PAPER_TABLE_NAMES
     for name in ("table1", "table2", "table3", "table4", "lab"):
