@@ -21,15 +21,12 @@ from matplotlib.figure import Figure
 from . import tables
 from .figures import RC_PARAMS, figure_to_svg
 from .html import Block, Section, _Builder, _section, _text
-from .units import axis_label
+from .units import axis_label, metric_unit
 
-__all__ = ["LIMIT_COLORS", "LIMIT_UNITS", "limited_rows", "limited_trace_svg", "limits_section", "active_spans"]
+__all__ = ["LIMIT_COLORS", "limited_rows", "limited_trace_svg", "limits_section", "active_spans"]
 
 LIMIT_COLORS = ("#ff7f0e", "#9467bd", "#17becf", "#bcbd22", "#e377c2", "#8c564b")
 """Shading colour of each limit, in the order of the trace's ``active:`` columns."""
-LIMIT_UNITS = {"gap": "-", "bound_linear": "Hz", "falsify_s": "s", "milp_s": "s", "falsify_simulations": "-",
-               "milp_binaries": "-"}
-"""Units of the limited rows' columns besides the value columns (which carry the output's unit)."""
 
 _STATUS_TEXT = {"certified": "certified (gap within the tolerance)",
                 "lower bound only": "lower bound only (the MILP stopped with a gap)"}
@@ -132,8 +129,7 @@ def limited_trace_svg(frame: pd.DataFrame, controller: str, output: str, title: 
 def _value_table(rows: pd.DataFrame, stem: str) -> tables.Table:
     cols = ["case", "controller", "set", f"{stem}_linear", f"{stem}_lower", f"{stem}_upper", "gap", "status",
             "peak_time", "falsify_simulations", "falsify_s", "milp_status", "milp_s"]
-    units = {f"{stem}_{k}": "Hz" if stem == "df_max" else "" for k in ("linear", "lower", "upper")}
-    units |= LIMIT_UNITS | {"peak_time": "s"}
+    units = {c: metric_unit(c) for c in cols}
     return tables.frame_table(rows, "Worst case with limits: linear worst case of the same loop without limits, "
                                     "falsified lower bound, MILP upper bound, relative gap and status",
                               columns=[c for c in cols if c in rows.columns], units=units)

@@ -74,6 +74,11 @@ METRIC_UNITS: dict[str, str] = {
     "phase_at_0.1rad_s": "deg",
     "cutoff": "rad/s",
     "spectral_radius": "-",
+    # Worst-case rows of a loop with limits (campaigns.limits_kind): bounds of the peak, relative gap.
+    "df_max_lower": "{u}",
+    "df_max_upper": "{u}",
+    "df_max_linear": "{u}",
+    "gap": "-",
 }
 
 #: Unit of non-metric ``results.csv`` columns that carry numbers.
@@ -94,6 +99,11 @@ COLUMN_UNITS: dict[str, str] = {
     "bound_hz": "Hz",
     "bound": "Hz",
     "solve_s": "s",
+    "bound_linear": "Hz",
+    "falsify_s": "s",
+    "milp_s": "s",
+    "falsify_simulations": "-",
+    "milp_binaries": "-",
     # PID gains of the AVR loops (Table 2), on the per-unit voltage error.
     "K_p": "-",
     "K_i": "1/s",
