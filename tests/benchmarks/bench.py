@@ -372,7 +372,7 @@ def _psy_taliro_version() -> str | None:
         return None
 
 
-def _search_staliro(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
+def search_staliro(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
     """PSY-TaLiRo 3.x: one run of ``optimizer`` minimising −peak over the box."""
     import staliro
     from staliro.optimizers import DualAnnealing, UniformRandom
@@ -393,7 +393,7 @@ def _search_staliro(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: s
     return f"PSY-TaLiRo {_psy_taliro_version()} {optimizer}"
 
 
-def _search_scipy(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
+def search_scipy(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
     """Fallback without psy-taliro: the same two searches written with scipy / numpy."""
     from scipy.optimize import dual_annealing
 
@@ -430,7 +430,7 @@ def worst_vs_search(loop: ClosedLoop, joint: JointSet, s: BenchSettings = FULL,
             backend, fallback_reason = "scipy", f" ({type(exc).__name__}: {exc})"
     if backend not in ("psy-taliro", "scipy"):
         raise ValueError(f"worst_vs_search: backend={backend!r} must be 'auto', 'psy-taliro' or 'scipy'")
-    search = _search_staliro if backend == "psy-taliro" else _search_scipy
+    search = search_staliro if backend == "psy-taliro" else search_scipy
     rows = []
     for optimizer in s.search_optimizers:
         for budget in s.search_budgets:

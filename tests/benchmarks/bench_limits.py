@@ -47,7 +47,7 @@ from campaigns.table3 import TABLE3_TESTS, table3_sets
 from controllers import (DIESEL_LIMITS, Integral, LimitedLoop, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
                          simulate_limited)
 from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu_head, write_csv
-from tests.benchmarks.bench import _search_scipy, _search_staliro  # the issue-7 search harness, reused as is
+from tests.benchmarks.bench import search_scipy, search_staliro  # the issue-7 search harness, reused as is
 from worstcase import JointSet, certify, falsify, to_inputs, worst_peak
 
 __all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "LimitsSettings", "FULL", "QUICK", "limited_loops", "search_rows",
@@ -120,12 +120,12 @@ def _backend(backend: str) -> tuple[object, str]:
         try:
             import staliro  # noqa: F401
             from staliro.optimizers import DualAnnealing, UniformRandom  # noqa: F401
-            return _search_staliro, ""
+            return search_staliro, ""
         except Exception as exc:  # noqa: BLE001 - any failure of the optional extra means the fallback
             if backend == "psy-taliro":
                 raise
-            return _search_scipy, f" ({type(exc).__name__}: {exc})"
-    return _search_scipy, ""
+            return search_scipy, f" ({type(exc).__name__}: {exc})"
+    return search_scipy, ""
 
 
 def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSettings, backend: str = "auto",
