@@ -1,14 +1,22 @@
 """Campaigns: the paper's tables, parameter sweeps, stress tests and the ``wc-campaign`` runner.
 
-Layers: :mod:`~campaigns.spec` (TOML → validated frozen spec; one module per concept behind
-it), :mod:`~campaigns.kinds` (the kind handlers), :mod:`~campaigns.user_models` (``model =``
-references), :mod:`~campaigns.scenarios`
-(spec → scenarios and chunks; evaluating a chunk), :mod:`~campaigns.executors` (where chunks
-run), :mod:`~campaigns.store` (chunk files, manifest, resume), :mod:`~campaigns.runner`
-(all of it for one folder), :mod:`~campaigns.progress` (the smoothed ETA), :mod:`~campaigns.cli` (``wc-campaign``).
+Wings, with imports one way (run → kinds → spec and store):
+
+* :mod:`~campaigns.spec`: TOML → validated frozen spec, one module per concept, and each
+  kind's spec half (its tables, parse, check, write-back);
+* :mod:`~campaigns.kinds`: each kind's handler (plan, compute, write) and what they share
+  (scenarios and chunks, worst-case rows, the cost model, the paper's tables);
+* :mod:`~campaigns.store`: the campaign folder (chunk files, manifest, checksums, lock, resume);
+* the run, here: :mod:`~campaigns.runner` (all of it for one folder), :mod:`~campaigns.executors`
+  (where chunks run), :mod:`~campaigns.progress` (the smoothed ETA), :mod:`~campaigns.sizing`
+  (the size guard), :mod:`~campaigns.cli` (``wc-campaign``).
 """
 
 from importlib import import_module
+
+from .old_paths import install
+
+install()
 
 _EXPORTS = {
     "DaskExecutor": "executors",
@@ -21,13 +29,13 @@ _EXPORTS = {
     "CampaignKind": "kinds",
     "kind_handler": "kinds",
     "register_kind": "kinds",
-    "PAPER_SETTINGS": "settings",
-    "PaperSettings": "settings",
-    "TableOutput": "paper",
-    "Tolerance": "reference",
-    "compare": "reference",
-    "paper_tables": "reference",
-    "paper_value": "reference",
+    "PAPER_SETTINGS": "spec.settings",
+    "PaperSettings": "spec.settings",
+    "TableOutput": "kinds.paper",
+    "Tolerance": "kinds.reference",
+    "compare": "kinds.reference",
+    "paper_tables": "kinds.reference",
+    "paper_value": "kinds.reference",
     "CampaignError": "registry",
     "PAPER_TABLES": "registry",
     "paper_table": "registry",
@@ -37,13 +45,13 @@ _EXPORTS = {
     "RunProgress": "progress",
     "RunSummary": "runner",
     "run_campaign": "runner",
-    "Chunk": "scenarios",
-    "Item": "scenarios",
-    "Plan": "scenarios",
-    "Scenario": "scenarios",
-    "plan": "scenarios",
-    "run_chunk": "scenarios",
-    "InputWorstCase": "sources",
+    "Chunk": "kinds.scenarios",
+    "Item": "kinds.scenarios",
+    "Plan": "kinds.scenarios",
+    "Scenario": "kinds.scenarios",
+    "plan": "kinds.scenarios",
+    "run_chunk": "kinds.scenarios",
+    "InputWorstCase": "spec.sources",
     "CampaignSpec": "spec",
     "ControllerSpec": "spec",
     "GridSpec": "spec",
@@ -62,12 +70,12 @@ _EXPORTS = {
     "to_toml": "spec",
     "Store": "store",
     "StoreError": "store",
-    "margin": "stress",
-    "margins_table": "stress",
-    "TuneKind": "tune",
+    "margin": "kinds.margins",
+    "margins_table": "kinds.margins",
+    "TuneKind": "kinds.tune",
 }
-"""Exported name → submodule (spec names through :mod:`~campaigns.spec`, which registers the
-kinds). Imported on first use (PEP 562): ``wc-campaign`` starts in milliseconds, so a Ctrl-C
+"""Exported name → submodule (spec names through :mod:`~campaigns.spec`, kind handlers through
+:mod:`~campaigns.kinds`, which registers them all). Imported on first use (PEP 562): ``wc-campaign`` starts in milliseconds, so a Ctrl-C
 during start-up meets its handler, not a traceback."""
 
 __all__ = [

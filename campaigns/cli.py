@@ -62,15 +62,13 @@ _AS_COMMAND = _started_as_command()
 if _AS_COMMAND:
     signal.signal(signal.SIGINT, _interrupted_while_starting)  # the imports below take seconds
 
-from . import interrupts  # noqa: E402
-from ._lock import held_locks, release_held  # noqa: E402
 from .executors import ExecutorError  # noqa: E402
 from .kinds import kind_handler  # noqa: E402
-from .outputs import WriteError, sha256_bytes  # noqa: E402
 from .registry import shipped_campaigns  # noqa: E402
 from .sizing import check_size, parse_memory  # noqa: E402
 from .spec import SpecError, resolve_spec, spec_to_dict, to_toml  # noqa: E402
-from .store import MANIFEST, REPORT, Store, StoreError  # noqa: E402
+from .store import MANIFEST, REPORT, Store, StoreError, held_locks, interrupts, release_held  # noqa: E402
+from .store.outputs import WriteError, sha256_bytes  # noqa: E402
 
 _DEBUG_ENV = "WC_CAMPAIGN_DEBUG"
 
@@ -297,7 +295,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _show_results(args: argparse.Namespace) -> int:
-    from .worst_results import stored_worst_cases, worst_cases_document
+    from .kinds.worst_results import stored_worst_cases, worst_cases_document
 
     with Store(args.folder).reading():
         if args.format == "json":

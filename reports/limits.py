@@ -1,7 +1,7 @@
 """Report section of a campaign whose plant has limits: the linear and the limited worst case side by side.
 
 A worst-case row of a limited plant (``results.csv`` with ``df_max_lower`` or ``peak_lower``,
-see :mod:`campaigns.limits_kind`) brackets the worst peak between a falsified lower bound and
+see :mod:`campaigns.kinds.limits`) brackets the worst peak between a falsified lower bound and
 the MILP's proved upper bound. The section shows, per source and loop, the linear worst case
 of the same loop without limits beside the lower bound, the upper bound, the gap and the
 status: ``certified`` or ``lower bound only``. It never calls a lower bound a worst case.
@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from . import tables
 from .figures import RC_PARAMS, figure_to_svg
-from .html import Block, Section, _Builder, _section, _text
+from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 from .units import axis_label, metric_unit
 
 __all__ = ["LIMIT_COLORS", "limited_rows", "limited_trace_svg", "limits_section", "active_spans"]
@@ -76,7 +76,7 @@ def limited_trace_svg(frame: pd.DataFrame, controller: str, output: str, title: 
     Parameters
     ----------
     frame : pandas.DataFrame
-        A trace of :mod:`campaigns.limits_kind` (``t`` and ``<controller>:...`` columns).
+        A trace of :mod:`campaigns.kinds.limits` (``t`` and ``<controller>:...`` columns).
     controller : str
         Whose columns to draw.
     output : str
@@ -146,19 +146,19 @@ def _sentence(row: pd.Series, stem: str) -> str:
             f"the linear loop's exact worst case is {tables.format_value(lin)}.")
 
 
-def limits_section(b: _Builder) -> Section | None:
+def limits_section(b: SectionBuilder) -> Section | None:
     """The limits section: bounds table, one sentence per row, trajectories with the limits shaded."""
     found = limited_rows(b.data.results)
     if found is None:
         return None
     rows, stem = found
     blocks: list[Block | None] = [
-        _text("With limits the loop is not linear: its worst case is bracketed between the simulated peak of a "
+        text_block("With limits the loop is not linear: its worst case is bracketed between the simulated peak of a "
               "point of the set (falsification from the linear worst case) and the MILP's proved upper bound. A row "
               "is 'certified' only when the gap closes to the source's certified_gap; otherwise it is a lower bound "
               "only, never a worst case."),
         Block("table", _value_table(rows, stem)),
-        *(_text(_sentence(row, stem)) for _, row in rows.iterrows()),
+        *(text_block(_sentence(row, stem)) for _, row in rows.iterrows()),
     ]
     for _, row in rows.iterrows():
         stem_name = str(row["scenario"])
@@ -172,4 +172,7 @@ def limits_section(b: _Builder) -> Section | None:
                    "one lane per limit below.")
         output = "df" if stem == "df_max" else str(row["output"])
         blocks.append(b.figure(limited_trace_svg, frame, str(row["controller"]), output, title, caption=caption))
-    return _section("limits", "Worst case with limits", blocks)
+    return make_section("limits", "Worst case with limits", blocks)
+
+
+register_section("limits", limits_section, 95)  # after the results summary (90), before the stress sections

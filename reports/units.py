@@ -74,7 +74,7 @@ METRIC_UNITS: dict[str, str] = {
     "phase_at_0.1rad_s": "deg",
     "cutoff": "rad/s",
     "spectral_radius": "-",
-    # Worst-case rows of a loop with limits (campaigns.limits_kind): bounds of the peak, relative gap.
+    # Worst-case rows of a loop with limits (campaigns.kinds.limits): bounds of the peak, relative gap.
     "df_max_lower": "{u}",
     "df_max_upper": "{u}",
     "df_max_linear": "{u}",

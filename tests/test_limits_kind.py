@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from campaigns.limits_kind import CERTIFIED, LOWER_ONLY, active_masks
-from campaigns.scenarios import plan, run_chunk, worst_case_set
+from campaigns.kinds.limits import CERTIFIED, LOWER_ONLY, active_masks
+from campaigns.kinds.scenarios import plan, run_chunk, worst_case_set
 from campaigns.spec import parse_spec
 from controllers import (Deadband, PiecewiseConstant, Saturation, lfc_dobc, lfc_limited_loop, lfc_loop,
                          simulate_limited)

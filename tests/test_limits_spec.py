@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from campaigns import cli
-from campaigns.outputs import spec_hash
-from campaigns.scenarios import plan, run_chunk
+from campaigns.store.outputs import spec_hash
+from campaigns.kinds.scenarios import plan, run_chunk
 from campaigns.spec import SpecError, load_spec, parse_spec, spec_to_dict, to_toml
 import numpy as np
 

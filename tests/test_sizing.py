@@ -8,8 +8,8 @@ import tracemalloc
 import pytest
 
 from campaigns import cli
-from campaigns.loop_spec import MAX_DELAY_STATES, check_delay_states, delay_states
-from campaigns.scenarios import plan
+from campaigns.kinds.scenarios import plan
+from campaigns.spec.loop_spec import MAX_DELAY_STATES, check_delay_states, delay_states
 from campaigns.sizing import (
     BASE_BYTES,
     BYTES_PER_ROW,
@@ -20,8 +20,9 @@ from campaigns.sizing import (
     worst_case_bytes,
 )
 from campaigns.spec import SpecError, parse_spec
+from _specs import PAPER_CONTROLLERS
 
-BASE = """\
+BASE = ("""\
 [campaign]
 name = "size"
 kind = "sweep"
@@ -32,23 +33,12 @@ preset = "APPENDIX_A_LFC"
 [loop]
 horizon = {horizon}
 
-[[controllers]]
-name = "Integral"
-type = "integral"
-K_i = 0.2
-
-[[controllers]]
-name = "DOBC"
-type = "dobc"
-base = "Integral"
-q_order = 3
-q_lambda = 0.01
-
+""" + PAPER_CONTROLLERS + """
 [[sources]]
 name = "step"
 type = "steps"
 dP_L = 0.1
-"""
+""")
 
 NOISE = """
 [[sources]]
@@ -185,9 +175,9 @@ def test_many_periods_fit_now_that_the_engine_keeps_no_pulse_matrix(tmp_path, ca
 def test_worst_case_bytes_bounds_the_measured_peak(method):
     # Independent value: tracemalloc's peak of one cold search (Python and numpy allocations,
     # cvxpy's problem data; the solver's native workspace for a 2 x 190-variable LP is small).
-    from campaigns.paper import lfc_controllers
-    from campaigns.settings import PAPER_SETTINGS
-    from campaigns.table3 import TABLE3_TESTS, table3_sets
+    from campaigns.kinds.paper import lfc_controllers
+    from campaigns.spec.settings import PAPER_SETTINGS
+    from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
     from worstcase import worst_peak
 
     loop = lfc_controllers(PAPER_SETTINGS)["DOBC"]

@@ -7,9 +7,9 @@ Run from the repository root::
 It prints one table and writes ``DIR/benchmarks_limits.csv`` (default ``wc-out/paper``) with the
 columns of ``tests/benchmarks/bench.py``; ``ratio = baseline_s / ours_s``. BLAS runs on one
 thread on both sides. The loops are the paper's Integral and DOBC LFC loops
-(:data:`campaigns.paper.PAPER_SETTINGS`) with :data:`controllers.DIESEL_LIMITS` (governor
+(:data:`campaigns.kinds.paper.PAPER_SETTINGS`) with :data:`controllers.DIESEL_LIMITS` (governor
 deadband ±0.036 Hz, GRC 1 p.u./s, output ±0.5 p.u.) at dt = :data:`DT`, on the Table 3
-test-16 box set (:func:`campaigns.table3.table3_sets`, 190 periods of 0.1 s per channel).
+test-16 box set (:func:`campaigns.kinds.table3.table3_sets`, 190 periods of 0.1 s per channel).
 
 ``limits_search``
     :func:`worstcase.falsify` (linear seed, sequential LP, ≤ 400 simulations) vs. PSY-TaLiRo
@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from campaigns.paper import PAPER_SETTINGS
-from campaigns.table3 import TABLE3_TESTS, table3_sets
+from campaigns.kinds.paper import PAPER_SETTINGS
+from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
 from controllers import (DIESEL_LIMITS, Integral, LimitedLoop, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
                          simulate_limited)
 from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu_head, write_csv
