@@ -528,7 +528,7 @@ def _plant_dict(plant: PlantSpec) -> dict[str, Any]:
 
 def _source_dict(s: Source) -> dict[str, Any]:
     d: dict[str, Any] = {"name": s.name, "type": s.type}
-    for f in fields(s):
+    for f in sorted(fields(s), key=lambda f: f.kw_only):  # a source's own keys first, the limits' search last
         if f.name in ("name", "amplitudes"):
             continue
         v = getattr(s, f.name)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 from controllers import LFC_LIMIT_SIGNALS, LIMIT_TYPES, LimitedLoop, LimitElement, LimitError, limited_loop
@@ -45,7 +46,7 @@ from controllers.loops import plant_blocks
 
 from ._values import SpecError, array_of_tables, check_keys, choice, hint, integer, number, positive, string
 
-__all__ = ["MAX_SIMULATIONS", "SEARCH_SEEDS", "MILP_TIME_LIMIT", "CERTIFIED_GAP", "SEARCH_KEYS", "check_search", "LIMITS_SUMMARY",
+__all__ = ["MAX_SIMULATIONS", "SEARCH_SEEDS", "MILP_TIME_LIMIT", "CERTIFIED_GAP", "SEARCH_KEYS", "LimitSearch", "check_search", "LIMITS_SUMMARY",
            "BAND_TYPES", "LFC_SIGNALS", "MODEL_SIGNALS", "limit_keys", "parse_limits",
            "limits_dict", "limit_label", "known_signals", "limitable_signals", "check_signal", "limited_loop_for"]
 
@@ -71,6 +72,36 @@ CERTIFIED_GAP = 0.01
 (:data:`worstcase.CERTIFIED_GAP`, not imported: reading a spec does not load the solvers)."""
 SEARCH_KEYS = ("max_simulations", "search_seeds", "search_seed", "milp_time_limit", "certified_gap")
 """Keys of a worst-case source that set how a limited loop's worst case is bounded."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LimitSearch:
+    """How a worst-case source bounds the worst case of a loop with limits (its keys on every worst-case source).
+
+    Keyword-only, so a source's own keys keep their order; used only with ``[[plant.limits]]``
+    (:mod:`campaigns.limits_kind`), and refused without.
+
+    Attributes
+    ----------
+    max_simulations : int
+        With ``[[plant.limits]]``: most limited-loop simulations of the falsification (the lower
+        bound), seeds included (:func:`worstcase.falsify`).
+    search_seeds : int
+        With limits: random vertices of the set tried as start points besides the linear worst case.
+    search_seed : int
+        With limits: seed of those vertices and of HiGHS (the same seed gives the same search).
+    milp_time_limit : float
+        With limits: HiGHS time limit of the MILP certificate (the upper bound) [s].
+    certified_gap : float
+        With limits: relative gap (upper − lower)/upper at or below which a row is ``certified``;
+        above it the row is ``lower bound only`` with the gap reached.
+    """
+
+    max_simulations: int = MAX_SIMULATIONS
+    search_seeds: int = SEARCH_SEEDS
+    search_seed: int = 0
+    milp_time_limit: float = MILP_TIME_LIMIT
+    certified_gap: float = CERTIFIED_GAP
 
 
 def check_search(src) -> None:

@@ -8,7 +8,7 @@ from typing import ClassVar
 
 from ._values import (SpecError, build, check_keys, choice, entry_prefix, integer, label, nonnegative, number,
                       optional, positive, string)
-from .limits_spec import CERTIFIED_GAP, MAX_SIMULATIONS, MILP_TIME_LIMIT, SEARCH_KEYS, SEARCH_SEEDS, check_search
+from .limits_spec import SEARCH_KEYS, LimitSearch, check_search
 from .reference import paper_tables
 
 __all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "InputWorstCase", "NoiseSource",
@@ -149,7 +149,7 @@ def _check_periods(src) -> None:
 
 
 @dataclass(frozen=True, slots=True)
-class WorstCaseSource:
+class WorstCaseSource(LimitSearch):
     """Exact worst case of the peak |Δf| over a polyhedral PV/load set (LFC only).
 
     The set of each channel is the paper's: forecast P_f, box ζˡ·P_f ≤ P ≤ ζᵘ·P_f per period
@@ -181,18 +181,9 @@ class WorstCaseSource:
         Worst-case objective of Δf from :mod:`worstcase.objectives` (``"peak"``, ``"nadir"``,
         ``"rocof"``, …); its registry column names the result (``df_max``, ``df_nadir``,
         ``rocof_max``).
-    max_simulations : int
-        With ``[[plant.limits]]``: most limited-loop simulations of the falsification (the lower
-        bound), seeds included (:func:`worstcase.falsify`).
-    search_seeds : int
-        With limits: random vertices of the set tried as start points besides the linear worst case.
-    search_seed : int
-        With limits: seed of those vertices and of HiGHS (the same seed gives the same search).
-    milp_time_limit : float
-        With limits: HiGHS time limit of the MILP certificate (the upper bound) [s].
-    certified_gap : float
-        With limits: relative gap (upper − lower)/upper at or below which a row is ``certified``;
-        above it the row is ``lower bound only`` with the gap reached.
+
+    With ``[[plant.limits]]`` the keys of :class:`~campaigns.limits_spec.LimitSearch` set how
+    the worst case of the limited loop is bounded.
     """
 
     name: str = "worstcase"
@@ -213,11 +204,6 @@ class WorstCaseSource:
     tv_load: float | None = None
     scale: float = 1.0
     objective: str = "peak"
-    max_simulations: int = MAX_SIMULATIONS
-    search_seeds: int = SEARCH_SEEDS
-    search_seed: int = 0
-    milp_time_limit: float = MILP_TIME_LIMIT
-    certified_gap: float = CERTIFIED_GAP
 
     type: ClassVar[str] = "worstcase"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "set", "budget", *ZETAS, "forecast_pv", "forecast_load",
@@ -278,7 +264,7 @@ class WorstCaseSource:
 
 
 @dataclass(frozen=True, slots=True)
-class InputWorstCase:
+class InputWorstCase(LimitSearch):
     """Exact worst case of the peak |output| over a polyhedral set of trajectories of one loop input.
 
     For any plant: e.g. the AVR's reference voltage ``V_ref`` with output ``dVt`` (V_t − V_ref).
@@ -313,9 +299,9 @@ class InputWorstCase:
     objective : str
         Worst-case objective of ``output`` from :mod:`worstcase.objectives` (default ``"peak"``,
         column ``peak``; any other writes a column named after the objective).
-    max_simulations, search_seeds, search_seed, milp_time_limit, certified_gap : int, int, int, float, float
-        With ``[[plant.limits]]``: the falsification budget, its random start points and seed, the MILP
-        time limit [s] and the certificate tolerance, with the defaults of a ``worstcase`` source.
+
+    With ``[[plant.limits]]`` the keys of :class:`~campaigns.limits_spec.LimitSearch` set how
+    the worst case of the limited loop is bounded.
     """
 
     name: str = "worstcase_input"
@@ -333,11 +319,6 @@ class InputWorstCase:
     set_horizon: float = 5.0
     scale: float = 1.0
     objective: str = "peak"
-    max_simulations: int = MAX_SIMULATIONS
-    search_seeds: int = SEARCH_SEEDS
-    search_seed: int = 0
-    milp_time_limit: float = MILP_TIME_LIMIT
-    certified_gap: float = CERTIFIED_GAP
 
     type: ClassVar[str] = "worstcase_input"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "input", "output", "set", "level", "zeta_l", "zeta_u", "box_l",

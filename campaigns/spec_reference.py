@@ -78,9 +78,9 @@ def _table(rows: list[tuple[str, str, str]]) -> list[str]:
 
 
 def _class_rows(cls: type, skip: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
-    docs = attribute_docs(cls)
-    return [(f.name, _default(f), docs.get(f.name, "")) for f in dataclasses.fields(cls)
-            if f.name not in skip and f.init]
+    docs = {k: v for base in reversed(cls.__mro__) for k, v in attribute_docs(base).items()}
+    ordered = sorted(dataclasses.fields(cls), key=lambda f: f.kw_only)  # inherited keyword-only keys last
+    return [(f.name, _default(f), docs.get(f.name, "")) for f in ordered if f.name not in skip and f.init]
 
 
 def _limits_section() -> list[str]:

@@ -265,3 +265,16 @@ def test_the_engine_elements_are_what_the_spec_builds():
            "controllers": [{"name": "I", "type": "integral", "K_i": 0.2}],
            "sources": [{"name": "s", "type": "steps", "dP_L": 0.1}]}
     assert parse_spec(doc).plant.limits == (Deadband("df_gov", 0.072), RateLimit("dP_DG", 1.0))
+
+
+def test_the_search_defaults_are_the_engines():
+    # Documented defaults equal the engine's own (STYLE: a documented default is the signature's default).
+    import inspect
+
+    from campaigns.limits_spec import CERTIFIED_GAP, MAX_SIMULATIONS, MILP_TIME_LIMIT, SEARCH_SEEDS
+    from worstcase import CERTIFIED_GAP as ENGINE_GAP
+    from worstcase import certify, falsify
+
+    f, c = inspect.signature(falsify).parameters, inspect.signature(certify).parameters
+    assert (MAX_SIMULATIONS, SEARCH_SEEDS) == (f["max_simulations"].default, f["n_random_seeds"].default)
+    assert (MILP_TIME_LIMIT, CERTIFIED_GAP) == (c["time_limit"].default, ENGINE_GAP)
