@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from campaigns.limits_kind import CERTIFIED, LOWER_ONLY, active_masks
-from campaigns.scenarios import plan, run_chunk, worst_case_set
+from campaigns.scenarios import input_worst_case_set, plan, run_chunk, worst_case_set
 from campaigns.spec import parse_spec
 from controllers import (Deadband, PiecewiseConstant, Saturation, lfc_dobc, lfc_limited_loop, lfc_loop,
                          simulate_limited)
@@ -112,3 +112,21 @@ def test_the_trace_marks_where_each_limit_binds(limited):
     assert saturated.any() and not saturated.all()
     band = r.raw["df_gov"][0]
     assert np.array_equal(active_masks(loop, r)["deadband(df_gov)"], (np.abs(band) <= 0.15) & (band != 0))
+
+
+def test_an_input_set_row_is_bounded_like_a_pv_load_row():
+    # A one-channel set on the load (worstcase_input): the columns are named after its value column peak_*,
+    # and the bounds are the engine's on the same set.
+    src = {"name": "load", "type": "worstcase_input", "input": "dP_L", "output": "df", "set": "box", "level": 0.333,
+           "zeta_l": 0.6, "zeta_u": 1.4, "t0": 0.5, "tau": 0.5, "set_horizon": 2.0}
+    doc = _doc(LIMITS) | {"sources": [src]}
+    doc["controllers"] = doc["controllers"][:1]
+    rows, _ = _rows(doc)
+    row = rows["Integral"]
+    spec = parse_spec(doc)
+    joint = input_worst_case_set(spec.sources[0])
+    loop = lfc_limited_loop(limits=(Deadband("df_gov", 0.3), Saturation("dP_DG", -0.05, 0.06)), dt=0.1)
+    cert = certify(loop, joint, "df", incumbent=falsify(loop, joint, "df", seed=0), time_limit=60.0, seed=0)
+    assert (row["peak_lower"], row["peak_upper"]) == (cert.lower, cert.upper)
+    assert row["peak_linear"] == worst_peak(lfc_loop(dt=0.1), joint, "df").value
+    assert row["status"] == (CERTIFIED if cert.gap <= 0.01 else LOWER_ONLY)
