@@ -271,7 +271,7 @@ def test_the_search_defaults_are_the_engines():
     # Documented defaults equal the engine's own (STYLE: a documented default is the signature's default).
     import inspect
 
-    from campaigns.limits_spec import CERTIFIED_GAP, MAX_SIMULATIONS, MILP_TIME_LIMIT, SEARCH_SEEDS
+    from campaigns.spec.limits_spec import CERTIFIED_GAP, MAX_SIMULATIONS, MILP_TIME_LIMIT, SEARCH_SEEDS
     from worstcase import CERTIFIED_GAP as ENGINE_GAP
     from worstcase import certify, falsify
 
