@@ -11,6 +11,8 @@ per concern::
     [plant]               preset (APPENDIX_A_LFC | APPENDIX_A_AVR | PAPER_LAB) + parameter overrides,
                           or model = "module:function" | "file.npz" | "file.mat" (+ [plant.signals],
                           [plant.parameters], nominal, [plant.files] = sha256 of every file it loads)
+    [[plant.limits]]      type ("saturation" | "rate_limit" | "deadband" | "backlash" | "energy_limit"),
+                          signal and values: limit elements on the loop's signals (limits_spec)
     [loop]                dt [s], delay [s], horizon [s], settling_band [-]
     [[controllers]]       name, type ("integral" | "pid" | "dobc") and its gains
     [[sources]]           name, type ("steps" | "noise" | "worstcase") and its parameters
