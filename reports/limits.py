@@ -166,10 +166,10 @@ def limits_section(b: _Builder) -> Section | None:
         if frame is None:
             continue
         b.used.add(stem_name)
-        title = f"{row['controller']}, {row['case']}: worst case with limits"
+        title = f"{row['controller']}, {row['case']}: the lower bound's point, with limits ({row['status']})"
         caption = (f"{row['controller']}, {row['case']} ({row['status']}): the output at the lower bound's point of the set "
                    "(solid) and the linear loop at its own worst case (dashed); shaded where each limit binds, "
                    "one lane per limit below.")
         output = "df" if stem == "df_max" else str(row["output"])
         blocks.append(b.figure(limited_trace_svg, frame, str(row["controller"]), output, title, caption=caption))
-    return _section("limits", "Worst case with limits", blocks)
+    return _section("limits", "Bounds on the worst case with limits", blocks)
