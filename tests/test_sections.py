@@ -7,14 +7,14 @@ from reports.sections import SECTIONS, make_section, register_section, registere
 
 # The report's order before the sections moved out of html.py (a report reads the same).
 ORDER = ["paper-summary", "table1", "table2", "table3", "table4", "hardware", "paper-other", "worstcase-trajectories",
-         "summary", "stress-summary", "heatmap", "margins", "worst-scenarios", "tune", "benchmarks", "other-traces",
+         "summary", "limits", "stress-summary", "heatmap", "margins", "worst-scenarios", "tune", "benchmarks", "other-traces",
          "all-results", "provenance"]
 
 
 def test_registered_sections_keep_the_report_order():
     assert [r.name for r in registered_sections()] == ORDER
-    assert {r.make.__module__ for r in registered_sections()} == {"reports.html", "reports.paper", "reports.stress",
-                                                                "reports.tune"}
+    assert {r.make.__module__ for r in registered_sections()} == {"reports.html", "reports.limits", "reports.paper",
+                                                                "reports.stress", "reports.tune"}
 
 
 def test_a_section_name_is_registered_once_with_a_hint_for_a_typo():
