@@ -8,13 +8,14 @@ from reports.sections import SECTIONS, make_section, register_section, registere
 # The report's order before the sections moved out of html.py (a report reads the same), with the
 # replay of channels sources (reports.replay) before the worst scenarios.
 ORDER = ["paper-summary", "table1", "table2", "table3", "table4", "hardware", "paper-other", "worstcase-trajectories",
-         "summary", "stress-summary", "heatmap", "margins", "replay", "worst-scenarios", "tune", "benchmarks",
+         "summary", "limits", "stress-summary", "heatmap", "margins", "replay", "worst-scenarios", "tune", "benchmarks",
          "other-traces", "all-results", "provenance"]
 
 
 def test_registered_sections_keep_the_report_order():
     assert [r.name for r in registered_sections()] == ORDER
-    assert {r.make.__module__ for r in registered_sections()} == {"reports.html", "reports.paper", "reports.replay",
+         "summary", "limits", "stress-summary", "heatmap", "margins", "replay", "worst-scenarios", "tune", "benchmarks",
+         "other-traces", "all-results", "provenance"]
                                                                 "reports.stress", "reports.tune"}
 
 

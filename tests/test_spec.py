@@ -167,7 +167,7 @@ def test_shipped_campaigns_are_the_expected_set():
     # The ANDES examples resolve only with ANDES installed (tests/test_channels.py checks them).
     specs = {n: resolve_spec(n) for n in shipped_specs() if n not in ANDES_EXAMPLES}
     assert set(specs) | set(ANDES_EXAMPLES) == {"table1", "table2", "table3", "table4", "lab", "paper", "stress",
-                                                "sweep", "avr_reference", "pv_diesel_battery", "tune", "tune_tv",
+                                                "sweep", "avr_reference", "pv_diesel_battery", "tune", "tune_tv", "table3_limits",
                                                 *ANDES_EXAMPLES}
     assert set(ANDES_EXAMPLES) == {"kundur_two_area", "ieee39"}
     assert specs["sweep"].kind == "sweep"

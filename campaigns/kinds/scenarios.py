@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from controllers import (
+    LimitedLoop,
     PiecewiseConstant,
     SettlingBand,
     iae,
@@ -55,6 +56,7 @@ from controllers import (
     rocof,
     settling_time,
     simulate,
+    simulate_limited,
 )
 
 from ..spec.values import SpecError
@@ -65,6 +67,8 @@ from ..spec.channels import joint_set
 from ..spec.sources import ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource
 from ..spec.designs import CLOSED_LOOP_ROW, Design, closed_loop, designs
 from .channel_results import worst_over_channels
+from ..spec.limited_loops import limited_loop_of
+from .limits import limited_worst
 from .margins import margin
 
 __all__ = [
@@ -375,7 +379,7 @@ def _simulate_batch(loop, ptype, items: list[Item], ctx: ChunkContext) -> tuple[
     pcs = {k: PiecewiseConstant(period, v) for k, v in vals.items()}
     out, sensed = ptype.output, ptype.tracking
     outs = (out, sensed) if sensed else (out,)
-    r = simulate(loop, pcs, horizon, outs)
+    r = (simulate_limited if isinstance(loop, LimitedLoop) else simulate)(loop, pcs, horizon, outs)
     y = r[out]
     # A tracking loop has one reference input; its final value is the set-point of the indices.
     final = vals[inputs[0]][:, -1] if sensed else None
@@ -453,6 +457,10 @@ def _worst(loop, item: Item, ctx: ChunkContext) -> tuple[dict, dict]:
         outputs = src.outputs
     else:
         joint, output = (worst_case_set(src), "df") if pv_load else (input_worst_case_set(src), src.output)
+        if item.scenario.plant.limits:
+            sc = item.scenario
+            limited = limited_loop_of(sc.plant, sc.loop.dt, sc.loop.delay, item.design)
+            return limited_worst(loop, limited, item, ctx, joint, output)
         wc = worst_case(loop, joint, src.objective, output=output, horizon=horizon)
         value_col, bound_col = _worst_columns(src)
         row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
@@ -515,7 +523,8 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
     for key, members in groups.items():
         loop = closed_loop(*key)
         stable, radius = bool(loop.stable), float(loop.spectral_radius)
-        ptype = members[0].scenario.plant.plant_type()
+        plant = members[0].scenario.plant
+        ptype = plant.plant_type()
         metrics: dict[str, dict] = {}
         if not stable:
             metrics = {it.id: _nan_metrics(it, ctx) for it in members}
@@ -530,8 +539,9 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
                 bkey = (src.type, it.scenario.loop.horizon, it.scenario.loop.settling_band,
                         getattr(src, "sample_time", None))
                 batches.setdefault(bkey, []).append(it)
+            sim_loop = limited_loop_of(*key) if plant.limits and batches else loop
             for batch in batches.values():
-                values, tr = _simulate_batch(loop, ptype, batch, ctx)
+                values, tr = _simulate_batch(sim_loop, ptype, batch, ctx)
                 metrics.update({it.id: v for it, v in zip(batch, values)})
                 traces.update(tr)
         rows += [describe_row(it, ctx, stable, radius) | metrics[it.id] for it in members]

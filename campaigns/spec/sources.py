@@ -11,6 +11,7 @@ from .values import (SpecError, build, check_keys, choice, entry_prefix, integer
                       optional, positive, string)
 from .channels import ChannelSet, ChannelWorstCase, parse_channel_source
 from .worst_checks import check_periods, worst_objective
+from .limits_spec import SEARCH_KEYS, LimitSearch, check_search
 
 __all__ = ["P_F_LOAD", "P_F_PV", "SOURCE_TYPES", "ZETAS", "WORSTCASE_SETS", "RENAMED_SETS", "ChannelWorstCase",
            "InputWorstCase", "NoiseSource", "Source", "StepSource", "WorstCaseSource", "parse_source", "table3_budgets",
@@ -162,7 +163,7 @@ ZETAS = ("zeta_l_pv", "zeta_u_pv", "zeta_l_load", "zeta_u_load")
 
 
 @dataclass(frozen=True, slots=True)
-class WorstCaseSource:
+class WorstCaseSource(LimitSearch):
     """Exact worst case of the peak |Δf| over a polyhedral PV/load set (LFC only).
 
     The set of each channel is the paper's, named as in Table 3: forecast P_f, box
@@ -200,6 +201,9 @@ class WorstCaseSource:
         Worst-case objective of Δf from :mod:`worstcase.objectives` (``"peak"``, ``"nadir"``,
         ``"rocof"``, …); its registry column names the result (``df_max``, ``df_nadir``,
         ``rocof_max``).
+
+    With ``[[plant.limits]]`` the keys of :class:`~campaigns.limits_spec.LimitSearch` set how
+    the worst case of the limited loop is bounded.
     """
 
     name: str = "worstcase"
@@ -225,10 +229,11 @@ class WorstCaseSource:
     type: ClassVar[str] = "worstcase"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "set", "budget", *ZETAS, "forecast_pv", "forecast_load",
                                        "tau", "t0", "set_horizon", "ramp_pv", "ramp_load", "tv_pv", "tv_load",
-                                       "load_max", "scale", "objective")
+                                       "load_max", "scale", "objective", *SEARCH_KEYS)
 
     def __post_init__(self) -> None:
         label("name", self.name)
+        check_search(self)
         object.__setattr__(self, "objective", worst_objective(self.objective))
         set_choice(self.type, self.set, WORSTCASE_SETS)
         if self.budget is not None:
@@ -308,7 +313,7 @@ class WorstCaseSource:
 
 
 @dataclass(frozen=True, slots=True)
-class InputWorstCase:
+class InputWorstCase(LimitSearch):
     """Exact worst case of the peak |output| over a polyhedral set of trajectories of one loop input.
 
     For any plant: e.g. the AVR's reference voltage ``V_ref`` with output ``dVt`` (V_t − V_ref).
@@ -343,6 +348,9 @@ class InputWorstCase:
     objective : str
         Worst-case objective of ``output`` from :mod:`worstcase.objectives` (default ``"peak"``,
         column ``peak``; any other writes a column named after the objective).
+
+    With ``[[plant.limits]]`` the keys of :class:`~campaigns.limits_spec.LimitSearch` set how
+    the worst case of the limited loop is bounded.
     """
 
     name: str = "worstcase_input"
@@ -364,11 +372,12 @@ class InputWorstCase:
     type: ClassVar[str] = "worstcase_input"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "input", "output", "set", "level", "zeta_l", "zeta_u", "box_l",
                                        "box_u", "ramp",
-                                       "tau", "t0", "set_horizon", "scale", "objective")
+                                       "tau", "t0", "set_horizon", "scale", "objective", *SEARCH_KEYS)
     SETS: ClassVar[tuple[str, ...]] = ("box", "sum_budget", "ramp")
 
     def __post_init__(self) -> None:
         label("name", self.name)
+        check_search(self)
         object.__setattr__(self, "objective", worst_objective(self.objective))
         for key in ("input", "output"):
             if not string(key, getattr(self, key)):

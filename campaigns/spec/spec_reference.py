@@ -16,10 +16,11 @@ import dataclasses
 import inspect
 import re
 
-from controllers import CONTROLLER_TYPES, PLANT_TYPES
+from controllers import CONTROLLER_TYPES, LIMIT_TYPES, PLANT_TYPES
 
 from .campaign_spec import OutputSpec, StressSpec
 from .kind_table import KIND_SPECS
+from .limits_spec import BAND_TYPES, LIMITS_SUMMARY
 from .paper_kind import PAPER_TABLE_NAMES
 from .loop_spec import LoopSpec
 from .plant_spec import MODEL_KEYS, PlantSpec
@@ -79,9 +80,21 @@ def _table(rows: list[tuple[str, str, str]]) -> list[str]:
 
 
 def _class_rows(cls: type, skip: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
-    docs = attribute_docs(cls)
-    return [(f.name, _default(f), docs.get(f.name, "")) for f in dataclasses.fields(cls)
-            if f.name not in skip and f.init]
+    docs = {k: v for base in reversed(cls.__mro__) for k, v in attribute_docs(base).items()}
+    ordered = sorted(dataclasses.fields(cls), key=lambda f: f.kw_only)  # inherited keyword-only keys last
+    return [(f.name, _default(f), docs.get(f.name, "")) for f in ordered if f.name not in skip and f.init]
+
+
+def _limits_section() -> list[str]:
+    lines = ["## `[[plant.limits]]` (sweep)", "", _cell(LIMITS_SUMMARY), ""]
+    for kind, cls in LIMIT_TYPES.items():
+        rows = [("type", "required", f"`\"{kind}\"`.")]
+        for key, default, meaning in _class_rows(cls):
+            if kind in BAND_TYPES and key in ("lower", "upper"):
+                default = f"`{'-inf' if key == 'lower' else 'inf'}` (omitted: unbounded)"
+            rows.append((key, default, meaning))
+        lines += [f"### `type = \"{kind}\"`", "", _cell(inspect.getdoc(cls).split("\n\n")[0]), ""] + _table(rows)
+    return lines
 
 
 def spec_reference() -> str:
@@ -122,6 +135,7 @@ def spec_reference() -> str:
               "module or a replaced `.npz`/`.mat` file changes the spec hash, so `--resume` never reuses its results.",
               "A grid point whose loop is unstable is a row with `stable = false`; a spec whose every loop is unstable",
               "is refused.", ""]
+    lines += _limits_section()
     lines += ["## `[loop]`", ""] + _table(_class_rows(LoopSpec))
     lines += ["## `[[controllers]]`", "", "Every entry has `name` and `type`; the keys of each type:", ""]
     for r in CONTROLLER_TYPES.values():

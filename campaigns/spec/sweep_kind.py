@@ -20,6 +20,8 @@ from .controller_spec import parse_controller
 from .designs import CLOSED_LOOP_ROW, Design, closed_loop, designs
 from .grid import check_grid_path, parse_grid
 from .kind_spec import KindSpec, register_kind_spec
+from .limited_loops import check_limited
+from .limits_spec import limits_dict
 from .loop_spec import parse_loop
 from .plant_spec import PLANT_PRESETS, PlantSpec, parse_plant
 from .sources import (ZETAS, ChannelWorstCase, InputWorstCase, NoiseSource, Source, StepSource, WorstCaseSource,
@@ -108,6 +110,7 @@ class SweepKindSpec(KindSpec):
             # Resolved explicitly, so `show` and the spec hash name every metric computed.
             object.__setattr__(spec, "metrics", ptype.metrics)
         self.check_stress(spec)
+        check_limited(spec)
         if spec.plant.model is not None:
             _check_model_loops(spec)
         else:
@@ -204,7 +207,7 @@ class SweepKindSpec(KindSpec):
                 raise SpecError(f"must be < loop.horizon={spec.loop.horizon!r}", key=f"{key}.t_step", value=s.t_step)
 
     def to_dict(self, spec, out):
-        out["plant"] = _plant_dict(spec.plant)
+        out["plant"] = _plant_dict(spec.plant) | limits_dict(spec.plant)
         out["loop"] = _plain(spec.loop)
         if spec.controllers:
             out["controllers"] = [{"name": c.name, "type": c.type, **c.gains()} for c in spec.controllers]
@@ -259,7 +262,7 @@ def _source_dict(s: Source) -> dict[str, Any]:
     if isinstance(s, ChannelWorstCase):
         return s.to_dict()
     d: dict[str, Any] = {"name": s.name, "type": s.type}
-    for f in fields(s):
+    for f in sorted(fields(s), key=lambda f: f.kw_only):  # a source's own keys first, the limits' search last
         if f.name in ("name", "amplitudes"):
             continue
         v = getattr(s, f.name)
