@@ -14,9 +14,8 @@ ORDER = ["paper-summary", "table1", "table2", "table3", "table4", "hardware", "p
 
 def test_registered_sections_keep_the_report_order():
     assert [r.name for r in registered_sections()] == ORDER
-         "summary", "limits", "stress-summary", "heatmap", "margins", "replay", "worst-scenarios", "tune", "benchmarks",
-         "other-traces", "all-results", "provenance"]
-                                                                "reports.stress", "reports.tune"}
+    assert {r.make.__module__ for r in registered_sections()} == {"reports.html", "reports.limits", "reports.paper",
+                                                                "reports.replay", "reports.stress", "reports.tune"}
 
 
 def test_a_section_name_is_registered_once_with_a_hint_for_a_typo():
