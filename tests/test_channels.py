@@ -289,7 +289,7 @@ def test_show_writes_a_channels_spec_that_reads_back_equal(tmp_path):
     assert again.sources == spec.sources
     src = again.sources[0]
     assert [c.name for c in src.channels] == ["dP_a", "dP_b"] and src.couplings[0].spread == 0.01
-    assert src.set == "box/budget+coupled" and src.replay == "grid3:replay"
+    assert src.set == "box/sum_budget+coupled" and src.replay == "grid3:replay"
 
 
 def test_a_grid_varies_the_scale_of_every_channel_and_coupling(tmp_path):

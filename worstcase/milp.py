@@ -581,8 +581,12 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, incumbent
             k = int(np.argmax(np.abs(r)))
             if abs(r[k]) > lower:
                 lower, best_x, t_peak = float(abs(r[k])), tuple(np.array(p) for p in cand), k * loop.dt
+    if status != "Optimal" and not (math.isfinite(upper) and upper >= lower):
+        # HiGHS stopped (e.g. at its time limit, before its root relaxation) without a dual bound: the proved
+        # a-priori ceiling of the peak variable (from the linear analysis) is the bound.
+        upper = float(np.concatenate(built.model.hi)[built.layout.t])
     if upper < lower * (1 - 1e-6):
-        raise CertificateError(f"certify: proved bound upper={upper!r} < simulated lower={lower!r}")
+        raise CertificateError(f"certify: proved bound upper={upper!r} < simulated lower={lower!r} (status={status})")
     upper = max(upper, lower)
     gap = (upper - lower) / upper if upper else 0.0
     mdl = built.model
