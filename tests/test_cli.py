@@ -61,7 +61,7 @@ def test_list_names_every_shipped_campaign(capsys):
     names = [line.split()[0] for line in out]
     assert names == sorted(shipped_campaigns()) == ["avr_reference", "ieee39", "kundur_two_area", "lab", "paper",
                                                     "pv_diesel_battery", "stress", "sweep", "table1", "table2",
-                                                    "table3", "table4", "tune", "tune_tv"]
+                                                    "table3", "table3_limits", "table4", "tune", "tune_tv"]
     stress = next(line for line in out if line.startswith("stress"))
     assert "16 Table 3 budgets" in stress
 
