@@ -276,7 +276,7 @@ def test_an_andes_case_whose_power_flow_fails_is_one_line(monkeypatch):
     # loads named, not "all": another model key than the shipped example's (loaded models are cached).
     params = (("case", "kundur/kundur_full.xlsx"), ("loads", ["PQ_0", "PQ_1"]))
     with pytest.raises(SpecError, match="the power flow does not converge") as err:
-        PlantSpec(None, (), "examples.andes_grid:linearised", (), params, None, (), str(ROOT))
+        PlantSpec(None, (), "examples.andes_grid:linearised", (), params, None, base_dir=str(ROOT))
     assert "\n" not in str(err.value) and "parameters=" in str(err.value)
 
 
