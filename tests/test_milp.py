@@ -81,3 +81,14 @@ def test_lower_never_exceeds_upper(limits, lo, hi, dobc):
 def test_bad_arguments_are_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         certify(lfc_limited_loop(limits=(Deadband("df_gov", 0.1),), dt=0.1), JOINT, **kwargs)
+
+
+def test_the_certificate_runs_after_another_highs_model_in_the_process():
+    # HiGHS keeps one scheduler per process: an LP on the HiGHS backend first used to make the MILP refuse to run
+    # (status "Not Set", no dual bound), so the certificate ended "lower bound only" in a full test run only.
+    from worstcase import LinearMaximizer
+
+    LinearMaximizer(JOINT, solver="HIGHS").solve([np.ones(JOINT.size)])
+    loop = lfc_limited_loop(limits=(Saturation("dP_DG", -0.05, 0.05),), dt=0.1)
+    cert = certify(loop, JOINT, time_limit=30.0)
+    assert cert.solver_status == "Optimal" and cert.status == "worst case", cert

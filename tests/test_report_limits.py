@@ -56,10 +56,7 @@ def test_the_section_shows_the_bounds_beside_the_linear_worst_case(report):
     for header in ("df_max_linear [Hz]", "df_max_lower [Hz]", "df_max_upper [Hz]", "gap [-]", "status"):
         assert header in text
     row = results.iloc[0]
-    # The status word follows the gap; HiGHS closes this tiny MILP alone in a process (certified) but was seen
-    # stopping short after other highspy work in the same process, so the word is checked against the gap.
-    assert row["df_max_lower"] <= row["df_max_upper"]
-    assert row["status"] == ("certified" if row["gap"] <= 0.01 else "lower bound only")
+    assert row["status"] == "certified"
     # four significant digits, as every report table (reports.tables.format_value)
     for col in ("df_max_linear", "df_max_lower", "df_max_upper"):
         assert f"{row[col]:.4g}" in text

@@ -37,6 +37,7 @@ from worstcase.sets import JOINT_GROUP, InequalityForm, InfeasibleSetError, Join
 
 __all__ = [
     "HIGHS_OPTIONS",
+    "HIGHS_THREADS",
     "LP_SOLVERS",
     "SOLVER_OPTIONS",
     "box_budget_max",
@@ -68,6 +69,12 @@ HIGHS_OPTIONS: dict[str, float] = {"primal_feasibility_tolerance": 1e-10, "dual_
 optimal, so every dual bound exceeded a 1e-6 gap and nearly every row needed its own LP
 (3 185 of 3 800 on 2 channels × 190 periods with a per-period budget)."""
 
+
+HIGHS_THREADS = 1
+"""Threads of every HiGHS instance of this package (LPs and the MILP certificate). HiGHS starts one
+task scheduler per process with the first instance's count and refuses to run (status "Not Set")
+an instance that asks another, so all must ask the same; one thread also keeps results the same
+bits on any machine, as BLAS is pinned (:mod:`campaigns.threads`)."""
 
 HIGHS_DEFAULT_TOLERANCE = 1e-7
 """HiGHS's own default feasibility tolerances, the fallback when the tight ones stall."""
@@ -362,6 +369,7 @@ class _HighsModel:
 
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", HIGHS_THREADS)
         for key, value in HIGHS_OPTIONS.items():
             h.setOptionValue(key, value)
         lp = highspy.HighsLp()

@@ -37,6 +37,7 @@ import scipy.sparse as sp
 from controllers import LimitedLoop, simulate_limited
 from controllers.limited import correction_name, element_step, raw_name
 
+from .linear import HIGHS_THREADS
 from .falsify import Falsification, complete_auxiliaries, falsify
 from .peak import worst_peak
 from .response import to_inputs
@@ -514,7 +515,7 @@ def _solve(built: _Built, time_limit: float, gap_target: float, start: np.ndarra
     h.setOptionValue("output_flag", False)
     h.passModel(lp)
     for key, value in (("time_limit", float(time_limit)), ("mip_rel_gap", float(gap_target) / 2.0),
-                       ("random_seed", int(seed)), ("threads", 1), ("mip_feasibility_tolerance", 1e-9),
+                       ("random_seed", int(seed)), ("threads", HIGHS_THREADS), ("mip_feasibility_tolerance", 1e-9),
                        ("primal_feasibility_tolerance", 1e-9)):
         h.setOptionValue(key, value)
     warm = False
