@@ -661,8 +661,12 @@ def test_out_under_a_file_and_a_tls_scheduler_are_one_line_errors(small, tmp_pat
     assert _run(small, tmp_path / "file" / "out") == 2
     assert _one_error_line(capsys) == (f"wc-campaign: error: {tmp_path / 'file' / 'out'}: out="
                                        f"'{tmp_path / 'file' / 'out'}': {tmp_path / 'file'} is a file, not a folder")
-    assert _run(small, tmp_path / "out", "--scheduler", "tls://127.0.0.1:8786") == 2
-    assert "scheduler='tls://127.0.0.1:8786': the tls:// transport is not supported" in _one_error_line(capsys)
+    # A port the OS chose: the address is refused for its transport before anything connects to it.
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        address = f"tls://127.0.0.1:{s.getsockname()[1]}"
+    assert _run(small, tmp_path / "out", "--scheduler", address) == 2
+    assert f"scheduler='{address}': the tls:// transport is not supported" in _one_error_line(capsys)
     assert (tmp_path / "file").read_text() == "a user's file" and not (tmp_path / "out").exists()
 
 
