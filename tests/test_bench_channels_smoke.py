@@ -5,27 +5,19 @@ and the CSV columns, the exact rows agree with their brute force, and the fits a
 """
 
 import csv
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
+from _scripts import benchmark_script
 
 pytestmark = pytest.mark.slow  # ~10 s of CPU: a few tiny worst cases and 2 × 2 × 190 brute-force LPs
 
-_PATH = Path(__file__).parent / "benchmarks" / "bench_channels.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    # Loaded by path: the script lives outside the installed packages and is not collected.
-    spec = importlib.util.spec_from_file_location("wc_bench_channels_script", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve their module through sys.modules
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop(spec.name, None)
+    with benchmark_script("bench_channels.py") as module:
+        yield module
 
 
 @pytest.fixture(scope="module")

@@ -6,27 +6,19 @@ search finds more than the exact worst case.
 """
 
 import csv
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
+from _scripts import benchmark_script
 
 pytestmark = pytest.mark.slow  # ~5 s of CPU: one exact worst case, a few forced_response calls
 
-_PATH = Path(__file__).parent / "benchmarks" / "bench.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    # Loaded by path: the script lives outside the installed packages and is not collected.
-    spec = importlib.util.spec_from_file_location("wc_bench_script", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve their module through sys.modules
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop(spec.name, None)
+    with benchmark_script("bench.py") as module:
+        yield module
 
 
 @pytest.fixture(scope="module")

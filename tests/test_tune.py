@@ -350,20 +350,11 @@ def test_report_has_the_tune_section(small_run):
 def test_benchmark_script_writes_its_rows_and_keeps_the_others(tmp_path):
     # No timing assertion (busy machines): the rows exist, parallel and sequential records agree
     # (checked inside), and other benchmarks' rows survive the merge.
-    import importlib.util
-    import sys
-    from pathlib import Path
+    from _scripts import benchmark_script
 
-    path = Path(__file__).parent / "benchmarks" / "bench_tune.py"
-    spec = importlib.util.spec_from_file_location("wc_bench_tune_script", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    try:
-        spec.loader.exec_module(module)
+    with benchmark_script("bench_tune.py") as module:
         (tmp_path / "benchmarks.csv").write_text("benchmark,case,ours_s,baseline_s,ratio,note\nsearch,x,1,2,2,kept\n")
         assert module.main(["--quick", "--out", str(tmp_path)]) == 0
-    finally:
-        sys.modules.pop(spec.name, None)
     rows = pd.read_csv(tmp_path / "benchmarks.csv")
     assert list(rows["benchmark"]) == ["search", "tune", "tune"]
     assert "6/6 stable" in rows["note"].iloc[1]
