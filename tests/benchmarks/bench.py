@@ -344,11 +344,16 @@ def throughput(loop: ClosedLoop, s: BenchSettings = FULL) -> list[Row]:
 # --------------------------------------------------------------------------- 2. worst case vs search
 
 @dataclass(slots=True)
-class _BlackBox:
-    """Peak |Δf| [Hz] of one decision vector (per-period ΔP_PV then ΔP_L), by our simulator."""
+class BlackBox:
+    """Peak |Δf| [Hz] of one decision vector (per-period ΔP_PV then ΔP_L), by ``simulator``.
 
-    loop: ClosedLoop
+    ``simulator`` is :func:`controllers.simulate` for a linear loop, or
+    :func:`controllers.simulate_limited` for a loop with limits (bench_limits).
+    """
+
+    loop: object
     joint: JointSet
+    simulator: object = simulate
     calls: int = 0
     sim_s: float = 0.0
     best: float = -math.inf
@@ -356,8 +361,8 @@ class _BlackBox:
 
     def __call__(self, x: np.ndarray) -> float:
         t0 = time.perf_counter()
-        df = simulate(self.loop, to_inputs(self.joint, np.asarray(x, float)), self.joint.grid.horizon, ("df",))["df"]
-        peak = float(np.max(np.abs(df)))
+        r = self.simulator(self.loop, to_inputs(self.joint, np.asarray(x, float)), self.joint.grid.horizon, ("df",))
+        peak = float(np.max(np.abs(r["df"])))
         self.sim_s += time.perf_counter() - t0
         self.calls += 1
         if peak > self.best:
@@ -372,7 +377,7 @@ def _psy_taliro_version() -> str | None:
         return None
 
 
-def search_staliro(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
+def search_staliro(box: BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
     """PSY-TaLiRo 3.x: one run of ``optimizer`` minimising −peak over the box."""
     import staliro
     from staliro.optimizers import DualAnnealing, UniformRandom
@@ -393,7 +398,7 @@ def search_staliro(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: st
     return f"PSY-TaLiRo {_psy_taliro_version()} {optimizer}"
 
 
-def search_scipy(box: _BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
+def search_scipy(box: BlackBox, lo: np.ndarray, hi: np.ndarray, optimizer: str, budget: int, seed: int) -> str:
     """Fallback without psy-taliro: the same two searches written with scipy / numpy."""
     from scipy.optimize import dual_annealing
 
@@ -434,7 +439,7 @@ def worst_vs_search(loop: ClosedLoop, joint: JointSet, s: BenchSettings = FULL,
     rows = []
     for optimizer in s.search_optimizers:
         for budget in s.search_budgets:
-            box = _BlackBox(loop, joint)
+            box = BlackBox(loop, joint)
             t0 = time.perf_counter()
             label = search(box, lo, hi, optimizer, budget, s.seed)
             base_s = time.perf_counter() - t0

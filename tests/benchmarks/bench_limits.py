@@ -37,18 +37,16 @@ if __name__ == "__main__":  # before numpy loads: both sides on one BLAS thread
 import argparse
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from campaigns.kinds.paper import PAPER_SETTINGS
 from campaigns.kinds.table3 import TABLE3_TESTS, table3_sets
 from controllers import (DIESEL_LIMITS, Integral, LimitedLoop, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
                          simulate_limited)
 from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu_head, write_csv
-from tests.benchmarks.bench import search_scipy, search_staliro  # the issue-7 search harness, reused as is
-from worstcase import JointSet, certify, falsify, to_inputs, worst_peak
+from tests.benchmarks.bench import BlackBox, search_scipy, search_staliro  # the issue-7 search harness, reused as is
+from worstcase import JointSet, certify, falsify, worst_peak
 
 __all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "LimitsSettings", "FULL", "QUICK", "limited_loops", "search_rows",
            "milp_rows", "inactive_rows", "run", "main"]
@@ -93,28 +91,6 @@ def test16_box() -> JointSet:
     return table3_sets(next(t for t in TABLE3_TESTS if t.test == "test16"), PAPER_SETTINGS)["box"]
 
 
-@dataclass(slots=True)
-class _LimitedBox:
-    """Peak |Δf| [Hz] of one decision vector through the limited loop (the searches' black box)."""
-
-    loop: LimitedLoop
-    joint: JointSet
-    calls: int = 0
-    sim_s: float = 0.0
-    best: float = -math.inf
-    best_x: np.ndarray | None = field(default=None, repr=False)
-
-    def __call__(self, x: np.ndarray) -> float:
-        t0 = time.perf_counter()
-        r = simulate_limited(self.loop, to_inputs(self.joint, np.asarray(x, float)), self.joint.grid.horizon, ("df",))
-        peak = float(np.max(np.abs(r["df"])))
-        self.sim_s += time.perf_counter() - t0
-        self.calls += 1
-        if peak > self.best:
-            self.best, self.best_x = peak, np.array(x, float)
-        return peak
-
-
 def _backend(backend: str) -> tuple[object, str]:
     if backend in ("auto", "psy-taliro"):
         try:
@@ -142,7 +118,7 @@ def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSetting
         for optimizer in s.optimizers:
             if progress:
                 progress(f"{name} {optimizer} {s.budget}")
-            box = _LimitedBox(loop, joint)
+            box = BlackBox(loop, joint, simulate_limited)
             t0 = time.perf_counter()
             label = search(box, lo, hi, optimizer, s.budget, s.seed)
             base_s = time.perf_counter() - t0
