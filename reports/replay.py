@@ -1,12 +1,14 @@
 """The report's replay section: the worst case replayed in the model's own simulator beside the linear prediction.
 
 Reads ``replay.csv`` (written by a ``type = "channels"`` source with ``replay``; columns
-``scenario, controller, item, case, output, unit, t, linear, replay``) and states, per worst
-case and output, the peak |y| of the linear prediction and of the replay, their times and
-the differences; one figure per worst case overlays both for the output that attains the
-worst case. A difference at the set's full amplitude is the nonlinearity the linear
-certificate does not cover: it is shown, not hidden. The section is left out without
-``replay.csv``.
+``scenario, controller, item, case, output, unit, t, linear, replay, replay_status``) and
+states, per worst case and output, the peak |y| of the linear prediction and of the replay,
+their times and the differences; one figure per worst case overlays both for the output that
+attains the worst case. A difference at the set's full amplitude is the nonlinearity the linear
+certificate does not cover: it is shown, not hidden. So is a replay that failed (a voltage
+collapse, a simulation that stopped: ``replay_status = "failed: ..."``): its row states the
+reason, its peak is taken over the samples the replay gave (NaN without any), and the
+sentence counts the failures. The section is left out without ``replay.csv``.
 """
 
 from __future__ import annotations
@@ -21,18 +23,22 @@ from ._paths import safe_child
 from .figures import RC_PARAMS, figure_to_svg
 from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 
-__all__ = ["REPLAY_FILE", "peak_comparison", "replay_section", "replay_svg"]
+__all__ = ["REPLAY_FILE", "REPLAY_OK", "peak_comparison", "replay_section", "replay_sentence", "replay_svg"]
 
 REPLAY_FILE = "replay.csv"
 """The long table of replays beside their linear predictions (campaigns.kinds.channel_results)."""
 
-_TEXT = {c: "string" for c in ("scenario", "controller", "item", "case", "output", "unit")}
+REPLAY_OK = "ok"
+"""``replay_status`` of a replay that reached the end (campaigns.kinds.replay; a file without the column is all ok)."""
+
+_TEXT = {c: "string" for c in ("scenario", "controller", "item", "case", "output", "unit", "replay_status")}
 
 
 def _peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """Signed value and time [s] of the largest |y| (the first sample attaining it)."""
-    k = int(np.argmax(np.abs(y)))
-    return float(y[k]), float(t[k])
+    """Signed value and time [s] of the largest finite |y| (the first sample attaining it); NaN without one."""
+    a = np.where(np.isfinite(y), np.abs(y), -1.0)
+    k = int(np.argmax(a))
+    return (float(y[k]), float(t[k])) if a[k] >= 0 else (float("nan"), float("nan"))
 
 
 def peak_comparison(frame: pd.DataFrame) -> pd.DataFrame:
@@ -47,9 +53,13 @@ def peak_comparison(frame: pd.DataFrame) -> pd.DataFrame:
     -------
     pandas.DataFrame
         ``case, controller, output, unit, linear_peak, linear_t_s, replay_peak, replay_t_s,
-        peak_diff_pct`` (100·(|replay| − |linear|)/|linear|; NaN for a zero linear peak) and
-        ``t_diff_s`` (replay − linear) [s], in the file's order.
+        peak_diff_pct`` (100·(|replay| − |linear|)/|linear|; NaN for a zero linear peak),
+        ``t_diff_s`` (replay − linear) [s] and ``replay_status`` (:data:`REPLAY_OK` or
+        ``"failed: <reason>"``; the peak of a failed replay is over the samples it gave), in
+        the file's order.
     """
+    if "replay_status" not in frame.columns:
+        frame = frame.assign(replay_status=REPLAY_OK)
     rows = []
     for (item, output), g in frame.groupby(["item", "output"], sort=False):
         t = g["t"].to_numpy(float)
@@ -59,7 +69,8 @@ def peak_comparison(frame: pd.DataFrame) -> pd.DataFrame:
         first = g.iloc[0]
         rows.append({"case": first["case"], "controller": first["controller"], "output": output,
                      "unit": first["unit"], "linear_peak": lin, "linear_t_s": t_lin, "replay_peak": rep,
-                     "replay_t_s": t_rep, "peak_diff_pct": diff, "t_diff_s": t_rep - t_lin})
+                     "replay_t_s": t_rep, "peak_diff_pct": diff, "t_diff_s": t_rep - t_lin,
+                     "replay_status": str(first["replay_status"])})
     return pd.DataFrame(rows)
 
 
@@ -78,13 +89,22 @@ def replay_svg(g: pd.DataFrame, title: str, key: str) -> str | None:
         return figure_to_svg(fig, key, title)
 
 
-def _sentence(cmp: pd.DataFrame) -> str:
-    worst = cmp.loc[cmp["peak_diff_pct"].abs().idxmax()] if cmp["peak_diff_pct"].notna().any() else cmp.iloc[0]
-    return (f"The worst disturbance of each source was replayed in the model's own simulator. The largest "
-            f"difference in peak is {worst['peak_diff_pct']:+.3g} % ({worst['output']}, {worst['case']}: "
-            f"{worst['replay_peak']:.5g} {worst['unit']} at {worst['replay_t_s']:.4g} s replayed, "
-            f"{worst['linear_peak']:.5g} at {worst['linear_t_s']:.4g} s predicted). The linear certificate holds for "
-            "the linearisation; the difference is the nonlinearity it does not cover.")
+def replay_sentence(cmp: pd.DataFrame) -> str:
+    """The section's statement of :func:`peak_comparison`: the largest difference in peak, and the failures."""
+    ok = cmp[cmp["replay_status"] == REPLAY_OK]
+    text = "The worst disturbance of each source was replayed in the model's own simulator."
+    if ok["peak_diff_pct"].notna().any():
+        worst = ok.loc[ok["peak_diff_pct"].abs().idxmax()]
+        text += (f" The largest difference in peak is {worst['peak_diff_pct']:+.3g} % ({worst['output']}, "
+                 f"{worst['case']}: {worst['replay_peak']:.5g} {worst['unit']} at {worst['replay_t_s']:.4g} s "
+                 f"replayed, {worst['linear_peak']:.5g} at {worst['linear_t_s']:.4g} s predicted).")
+    failed = cmp[cmp["replay_status"] != REPLAY_OK]
+    if not failed.empty:
+        first = failed.iloc[0]
+        text += (f" {len(failed)} of {len(cmp)} replayed outputs failed (first: {first['output']}, {first['case']} / "
+                 f"{first['controller']}: {first['replay_status']}); their rows keep the linear prediction.")
+    return text + (" The linear certificate holds for the linearisation; the difference is the nonlinearity it does "
+                   "not cover.")
 
 
 def replay_section(b: SectionBuilder) -> Section | None:
@@ -96,7 +116,7 @@ def replay_section(b: SectionBuilder) -> Section | None:
     if frame.empty:
         return None
     cmp = peak_comparison(frame)
-    blocks: list[Block | None] = [text_block(_sentence(cmp)), Block("table", tables.frame_table(
+    blocks: list[Block | None] = [text_block(replay_sentence(cmp)), Block("table", tables.frame_table(
         cmp, "Peak |y| predicted by the linear model and replayed (difference in % of the linear peak; time of "
              "peak replay − linear)", max_rows=b.max_rows))]
     results = b.data.results

@@ -54,6 +54,27 @@ def replay_fails(t, trajectories, damping=0.3):
     raise RuntimeError("TDS stopped at t=3.2 s")
 
 
+def replay_collapses(t, trajectories, damping=0.3):
+    if damping < 0.25:
+        raise RuntimeError("TDS stopped at t=3.2 s:\\nvoltage collapse")
+    return replay(t, trajectories, damping)
+
+
+def replay_diverges(t, trajectories, damping=0.3):
+    y = replay(t, trajectories, damping)
+    if damping < 0.25:
+        y["df_1"] = np.where(t >= 3.0, np.inf, y["df_1"])
+    return y
+
+
+def replay_bad_argument(t, trajectories, damping=0.3):
+    raise ValueError("unknown channel 'dP_a'")
+
+
+def replay_no_parameters(t, trajectories):
+    return replay(t, trajectories)
+
+
 def replay_short(t, trajectories, damping=0.3):
     return {"df_1": np.zeros(t.size - 1), "dP_line": np.zeros(t.size)}
 
@@ -228,15 +249,61 @@ def test_bad_channels_input_is_one_line_and_exit_2(tmp_path, capsys, kw, message
 
 
 @pytest.mark.parametrize("fn, message", [
-    ("replay_fails", "replaying with grid3:replay_fails raised RuntimeError: TDS stopped at t=3.2 s"),
+    ("replay_bad_argument", "replaying with grid3:replay_bad_argument raised ValueError: unknown channel 'dP_a'"),
     ("replay_short", "grid3:replay_short returned 'df_1' of shape (600,), not (601,)"),
     ("replay_missing", "grid3:replay_missing returned no output 'df_1'"),
 ])
-def test_a_failing_replay_is_one_line_naming_the_function(tmp_path, capsys, fn, message):
+def test_a_replay_given_bad_input_is_one_line_naming_the_function(tmp_path, capsys, fn, message):
     path = _spec(tmp_path, replay=f'replay = "grid3:{fn}"')
     assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err and f"replay='grid3:{fn}'" in err, err
+
+
+def test_a_replay_that_does_not_take_the_plant_parameters_is_one_line(tmp_path, capsys):
+    path = _spec(tmp_path, replay='replay = "grid3:replay_no_parameters"',
+                 extra="[plant.parameters]\ndamping = 0.3\n")
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "grid3:replay_no_parameters does not take (t, trajectories, **[plant.parameters])" in err
+    assert "damping" in err, err
+
+
+_ONE_POINT_FAILS = "[plant.parameters]\ndamping = 0.3\n\n[grid]\n\"plant.parameters.damping\" = [0.2, 0.3]\n"
+"""Two grid points; the replay functions below fail only at damping = 0.2."""
+
+
+@pytest.mark.parametrize("fn, status", [
+    ("replay_collapses", "failed: RuntimeError: TDS stopped at t=3.2 s: voltage collapse"),
+    ("replay_fails", "failed: RuntimeError: TDS stopped at t=3.2 s"),
+    ("replay_diverges", "failed: non-finite values of 'df_1' from t=3 s"),
+])
+def test_a_replay_that_fails_at_one_grid_point_is_a_row_and_the_run_finishes(tmp_path, capsys, fn, status):
+    out = _run(tmp_path, replay=f'replay = "grid3:{fn}"', extra=_ONE_POINT_FAILS)
+    results = pd.read_csv(out / "results.csv").sort_values("plant.parameters.damping")
+    assert list(results.replay_status) == [status, "ok" if fn != "replay_fails" else status]
+    r = pd.read_csv(out / "replay.csv")
+    worst = pd.read_csv(out / "worst_outputs.csv").set_index("item").value
+    for item, g in r.groupby("item"):
+        # The linear prediction is kept whatever the replay did: its peak is the worst case (1e-9: round-off).
+        assert np.max(np.abs(g.linear)) == pytest.approx(worst[item], rel=1e-9)
+    failed = r[r.item == results.item.iloc[0]]
+    assert set(failed.replay_status) == {status}
+    if fn == "replay_diverges":  # the samples before the divergence are kept, the rest are NaN
+        assert failed.replay[failed.t < 3.0].notna().all() and failed.replay[failed.t >= 3.0].isna().all()
+    else:
+        assert failed.replay.isna().all()
+    capsys.readouterr()
+    assert cli.main(["show-results", str(out), "--format", "json"]) == 0
+    doc = json.loads(capsys.readouterr().out)  # strict JSON: a failed sample is null, not NaN
+    case = next(c for c in doc["worst_cases"] if c["item"] == results.item.iloc[0])
+    assert case["replay"]["df_1"]["status"] == status and case["replay_status"] == status
+    assert case["replay"]["df_1"]["replay"][-1] is None
+    html = (out / "report.html").read_text(encoding="utf-8")
+    n_failed = 1 if fn != "replay_fails" else 2
+    assert f"{n_failed} of 2 replayed outputs failed" in html
+    assert ("non-finite values of" if fn == "replay_diverges" else "TDS stopped at t=3.2 s") in html
 
 
 def test_the_andes_examples_are_listed():

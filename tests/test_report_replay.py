@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reports.replay import peak_comparison, replay_svg
+from reports.replay import REPLAY_OK, peak_comparison, replay_sentence, replay_svg
 
 
 def _frame() -> pd.DataFrame:
@@ -46,3 +46,33 @@ def test_the_figure_overlays_both_series():
     svg = replay_svg(g[g.output == "df_1"], "speeds: df_1", "k1")
     assert svg.startswith("<svg") and "linear prediction" in svg and "replay" in svg
     assert replay_svg(g.iloc[:0], "none", "k2") is None
+
+
+def test_a_failed_replay_keeps_its_linear_peak_and_states_the_reason():
+    frame = _frame().assign(replay_status="ok")
+    first = frame.output == "df_1"
+    # The replay stopped at t = 0.4 s, before its peak: its peak is over the samples it gave.
+    frame.loc[first & (frame.t >= 0.4), "replay"] = np.nan
+    frame.loc[first, "replay_status"] = "failed: ReplayError: TDS stopped at t=0.4 s"
+    frame.loc[frame.output == "df_2", "replay"] = np.nan
+    frame.loc[frame.output == "df_2", "replay_status"] = "failed: RuntimeError: collapse"
+    cmp = peak_comparison(frame)
+    row = cmp.iloc[0]
+    assert row.linear_peak == pytest.approx(-0.02, rel=1e-12) and row.replay_status.startswith("failed: ReplayError")
+    # The largest |replay| before 0.4 s: the sample t = 0.39, -0.0203·sin(0.37π) (closed form, round-off only).
+    assert row.replay_t_s == pytest.approx(0.39) and row.replay_peak == pytest.approx(
+        -0.0203 * math.sin(math.pi * 0.37), rel=1e-12)
+    assert math.isnan(cmp.iloc[1].replay_peak) and math.isnan(cmp.iloc[1].replay_t_s)
+    text = replay_sentence(cmp)
+    assert "2 of 3 replayed outputs failed (first: df_1, speeds / model: failed: ReplayError" in text
+    assert "The largest difference in peak is +0 % (dP_l" in text  # the only replay that reached the end
+
+
+def test_a_replay_file_without_a_status_column_is_all_replayed():
+    assert set(peak_comparison(_frame()).replay_status) == {"ok"}
+
+
+def test_the_report_and_the_campaign_name_a_full_replay_alike():
+    from campaigns.kinds.replay import REPLAY_OK as CAMPAIGN_OK
+
+    assert REPLAY_OK == CAMPAIGN_OK

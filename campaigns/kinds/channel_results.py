@@ -10,8 +10,11 @@ outputs:
 * ``worst_channels.csv`` — ``scenario, controller, item, case, channel, unit, period,
   t_start_s, t_end_s, deviation``: the worst disturbance of each channel per period;
 * ``replay.csv`` (a source with ``replay``) — ``scenario, controller, item, case, output, unit,
-  t, linear, replay``: the worst disturbance replayed in the source simulator beside the
-  linear prediction, every analysed output at every sample.
+  t, linear, replay, replay_status``: the worst disturbance replayed in the source simulator
+  beside the linear prediction, every analysed output at every sample. A replay that failed
+  numerically at a grid point (:mod:`campaigns.kinds.replay`) keeps its rows: the linear
+  prediction, NaN where the replay gave no value, ``replay_status = "failed: <reason>"``; the
+  results row carries the same ``replay_status`` (``"ok"`` when every output was replayed).
 
 Each worker stores them per item as trace frames of the chunk (named ``<item>-outputs``,
 ``<item>-channels``, ``<item>-replay``), so the store checksums them and ``--resume`` reuses
@@ -28,7 +31,7 @@ import pandas as pd
 from controllers import simulate
 
 from ..spec.channels import ChannelWorstCase, joint_set
-from .replay import replay_frame, run_replay
+from .replay import replay_frame, replay_status, run_replay
 from ..spec.user_models import HARNESS_UNITS, UNIT_NOT_GIVEN, load_plant_model
 
 __all__ = ["CHANNEL_TABLES", "channel_documents", "channel_tables", "worst_over_channels"]
@@ -64,6 +67,7 @@ def worst_over_channels(loop, item, columns: tuple[str, str]):
         replayed = run_replay(src.replay, f"sources.{src.name}.replay", plant.base_dir, dict(plant.parameters),
                               r.t, trajectories, src.outputs)
         frames[f"{item.id}-replay"] = replay_frame(r.t, {o: r[o][0] for o in src.outputs}, replayed)
+        row["replay_status"] = replay_status(replayed)
     return row, wc, frames
 
 
@@ -111,8 +115,8 @@ def channel_documents(folder: Path, results: pd.DataFrame) -> list[dict]:
     One item per ``source == "channels"`` row of ``results``: its columns, ``outputs`` (each
     analysed output's ``value``, ``bound`` and ``unit``), ``disturbance`` (``period_start_s``
     and each channel's worst deviation per period, with ``units``) and ``replay`` (output →
-    ``t`` [s], ``linear``, ``replay``; null without one). Read from the tables of
-    :data:`CHANNEL_TABLES`, which the caller has verified.
+    ``t`` [s], ``linear``, ``replay`` (null where the replay failed) and ``status``; null without
+    one). Read from the tables of :data:`CHANNEL_TABLES`, which the caller has verified.
     """
     if "source" not in results.columns:
         return []
@@ -137,7 +141,8 @@ def channel_documents(folder: Path, results: pd.DataFrame) -> list[dict]:
                                   **{c: g["deviation"].tolist() for c, g in ch.groupby("channel", sort=False)}}
         rp = mine["replay"]
         doc["replay"] = None if rp is None or rp.empty else {
-            o: {"t": g["t"].tolist(), "linear": g["linear"].tolist(), "replay": g["replay"].tolist()}
+            o: {"t": g["t"].tolist(), "linear": g["linear"].tolist(), "replay": [_json(v) for v in g["replay"]],
+                "status": str(g["replay_status"].iloc[0])}
             for o, g in rp.groupby("output", sort=False)}
         items.append(doc)
     return items
