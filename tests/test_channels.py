@@ -451,3 +451,60 @@ def test_the_paper_worst_case_written_as_named_channels_is_the_same_number(tmp_p
     assert rows.loc["named", "worst"] == rows.loc["paper", "df_max"]
     assert rows.loc["named", "worst_bound"] == rows.loc["paper", "bound"]
     assert rows.loc["named", "output"] == "df" and rows.loc["named", "unit"] == "Hz"
+
+
+REPLAYS = '''
+from gain import K
+from grid3 import replay as linear_replay
+
+
+def replay(t, trajectories):
+    return {name: K * y for name, y in linear_replay(t, trajectories).items()}
+'''
+
+
+def _replay_module_case(folder: Path) -> tuple[Path, callable]:
+    """A spec whose replay lives in its own module (replays.py, importing gain.py), and an edit of gain.py."""
+    (folder / "replays.py").write_text(REPLAYS, encoding="utf-8")
+    (folder / "gain.py").write_text("K = 1.0\n", encoding="utf-8")
+    # Another size too: a change of content alone within one clock tick would leave the file's stat as it was.
+    return _spec(folder, replay='replay = "replays:replay"'), lambda: (folder / "gain.py").write_text("K = 2.000\n")
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    capsys.readouterr()
+    code = cli.main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_an_edited_replay_module_is_recomputed_on_resume(tmp_path, capsys):
+    path, edit = _replay_module_case(tmp_path)
+    run = ("run", str(path), "--workers", "1", "--quiet", "--out", str(tmp_path / "out"))
+    assert _cli(capsys, *run)[0] == 0
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    # The replay's module and what it imports from the spec's folder, whether or not the model's module.
+    assert sorted(manifest["spec"]["sources"][0]["replay_files"]) == ["gain.py", "grid3.py", "replays.py"]
+    code, out, _ = _cli(capsys, *run, "--resume")
+    assert code == 0 and "0 chunks computed, 1 chunks resumed" in out, out
+    edit()
+    code, out, _ = _cli(capsys, *run, "--resume")
+    assert code == 0 and "1 chunks computed" in out and "resumed" not in out, out
+    r = pd.read_csv(tmp_path / "out" / "replay.csv")
+    # The recomputed replay is the edited module's: K = 2 times the same linear simulation (round-off 1e-9).
+    assert np.max(np.abs(r.replay - 2.0 * r.linear)) <= 1e-9 * np.max(np.abs(r.linear))
+    again = _cli(capsys, *run, "--resume")
+    assert again[0] == 0 and "0 chunks computed, 1 chunks resumed" in again[1], again
+
+
+def test_a_spec_pinning_replay_files_refuses_other_content(tmp_path, capsys):
+    path, edit = _replay_module_case(tmp_path)
+    code, shown, _ = _cli(capsys, "show", str(path))
+    assert code == 0 and '"gain.py" = "' in shown
+    pinned = tmp_path / "pinned.toml"
+    pinned.write_text(shown, encoding="utf-8")
+    assert _cli(capsys, "validate", str(pinned))[0] == 0
+    edit()
+    code, _, err = _cli(capsys, "validate", str(pinned))
+    assert code == 2 and err.count("\n") == 1, err
+    assert "pinned.toml: sources.loads.replay_files.gain.py=" in err and "the file has changed" in err, err

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from campaigns.spec.model_files import file_sha256, import_root, model_file_hashes, module_sources
+from campaigns.spec.model_files import (file_sha256, import_root, model_file_hashes, module_sources,
+                                        reference_file_hashes)
 
 
 def test_sha256_of_the_fips_example():
@@ -68,3 +69,12 @@ def test_the_shipped_example_names_its_package_files():
     package = sorted(p.relative_to(root).as_posix() for p in (root / "examples").rglob("*.py"))
     assert "examples/pv_diesel_battery.py" in package
     assert files == {rel: hashlib.sha256((root / rel).read_bytes()).hexdigest() for rel in package}
+
+
+def test_a_reference_is_fingerprinted_from_its_import_root(tmp_path):
+    # A spec inside a package folder names pkg.replays:f; the package's files, named from its parent.
+    _write(tmp_path, {"pkg/__init__.py": "", "pkg/replays.py": "from helper import g\n", "helper.py": "g = 1\n"})
+    got = reference_file_hashes("pkg.replays:f", tmp_path / "pkg")
+    expected = {rel: hashlib.sha256((tmp_path / rel).read_bytes()).hexdigest()
+                for rel in ("helper.py", "pkg/__init__.py", "pkg/replays.py")}
+    assert got == tuple(sorted(expected.items()))

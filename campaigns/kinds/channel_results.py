@@ -30,7 +30,7 @@ import pandas as pd
 
 from controllers import simulate
 
-from ..spec.channels import ChannelWorstCase, joint_set
+from ..spec.channels import ChannelWorstCase, check_replay_files, joint_set
 from .replay import replay_frame, replay_status, run_replay
 from ..spec.user_models import HARNESS_UNITS, UNIT_NOT_GIVEN, load_plant_model
 
@@ -64,6 +64,7 @@ def worst_over_channels(loop, item, columns: tuple[str, str]):
         r = simulate(loop, wc.inputs, horizon, src.outputs)
         trajectories = {name: pc.samples(loop.dt, r.t.size)[0] for name, pc in wc.inputs.items()}
         plant = item.scenario.plant
+        check_replay_files(src, plant.base_dir, f"sources.{src.name}")  # unchanged since the spec was read
         replayed = run_replay(src.replay, f"sources.{src.name}.replay", plant.base_dir, dict(plant.parameters),
                               r.t, trajectories, src.outputs)
         frames[f"{item.id}-replay"] = replay_frame(r.t, {o: r[o][0] for o in src.outputs}, replayed)

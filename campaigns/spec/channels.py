@@ -40,7 +40,10 @@ channels ``dP_pv`` and ``dP_L`` and :func:`joint_set` builds its set.
 ``replay = "module:function"`` names the source simulator: the campaign calls
 ``function(t, trajectories, **plant.parameters)`` with the worst disturbance of each channel
 sampled at the loop's dt and stores its outputs beside the linear prediction
-(:mod:`campaigns.kinds.replay`).
+(:mod:`campaigns.kinds.replay`). Like a model, the replay is code whose content is part of the
+spec: the resolved source records ``[sources.replay_files]``, the sha256 of every file its
+module can reach (:func:`campaigns.spec.model_files.reference_file_hashes`), so an edited replay
+module is another spec hash and ``--resume`` recomputes its chunks (as for ``[plant.files]``).
 """
 
 from __future__ import annotations
@@ -51,11 +54,12 @@ from typing import ClassVar
 
 from .values import (SpecError, array_of_tables, boolean, build, check_keys, choice, entry_prefix, hint, integer,
                       label, nonnegative, number, on_dt_grid, optional, string, table_of)
+from .model_files import reference_file_hashes
 from .user_models import UNIT_NOT_GIVEN, import_function, load_plant_model
 from .worst_checks import check_periods, worst_objective
 
-__all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "DEFAULT_LP_BUDGET", "ChannelSet", "ChannelCoupling", "ChannelWorstCase", "joint_set",
-           "check_channel_source", "parse_channel_source"]
+__all__ = ["CHANNEL_SETS", "COUPLING_TYPES", "DEFAULT_LP_BUDGET", "ChannelSet", "ChannelCoupling", "ChannelWorstCase",
+           "check_channel_source", "check_replay_files", "joint_set", "parse_channel_source"]
 
 CHANNEL_SETS = ("box", "sum_budget", "ramp", "tv")
 """A channel's set: box only; box + budget; + ramp limit; + total-variation budget (as the paper's sets)."""
@@ -68,6 +72,7 @@ DEFAULT_LP_BUDGET = 80
 should not import the solver stack; a test keeps them equal)."""
 
 _REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
 @dataclass(frozen=True, slots=True)
@@ -303,6 +308,11 @@ class ChannelWorstCase:
         Deviation scale k [-] of every set and coupling (1 = as given).
     replay : str or None
         ``"module:function"`` replaying the worst disturbance in the model's source simulator.
+    replay_files : tuple of (str, str)
+        Every source file the replay's module can reach (relative to its import root) → the
+        sha256 of its bytes, sorted; filled in when the spec is checked. Given in a spec, the
+        files must still have this content. Part of the spec hash: an edited replay module is
+        another spec, so ``--resume`` recomputes its results.
     lp_budget : int
         Most LPs one output's search may solve (then status ``gap_limited``, the gap in the
         bound; default :data:`worstcase.LP_BUDGET`); 0: no cap, the search runs until every
@@ -319,11 +329,12 @@ class ChannelWorstCase:
     set_horizon: float = 20.0
     scale: float = 1.0
     replay: str | None = None
+    replay_files: tuple[tuple[str, str], ...] = ()
     lp_budget: int = DEFAULT_LP_BUDGET
 
     type: ClassVar[str] = "channels"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "channels", "couplings", "outputs", "objective", "tau", "t0",
-                                       "set_horizon", "scale", "replay", "lp_budget")
+                                       "set_horizon", "scale", "replay", "replay_files", "lp_budget")
 
     def __post_init__(self) -> None:
         label("name", self.name)
@@ -350,6 +361,19 @@ class ChannelWorstCase:
         integer("lp_budget", self.lp_budget, 0)
         if self.replay is not None and not _REFERENCE.match(string("replay", self.replay)):
             raise SpecError("must be 'package.module:function'", key="replay", value=self.replay)
+        self._check_replay_files()
+
+    def _check_replay_files(self) -> None:
+        files = self.replay_files
+        files = tuple(files.items()) if isinstance(files, dict) else files
+        if not isinstance(files, (list, tuple)):
+            raise SpecError("must be a table path -> sha256", key="replay_files", value=files)
+        if files and self.replay is None:
+            raise SpecError("is only used with replay = ...", key="replay_files", value=dict(files))
+        for path, digest in files:
+            if not _SHA256.match(str(digest)):
+                raise SpecError("must be the 64 hex digits of a sha256", key=f"replay_files.{path}", value=digest)
+        object.__setattr__(self, "replay_files", tuple(sorted((str(p), str(d)) for p, d in files)))
 
     @property
     def set(self) -> str:
@@ -358,7 +382,8 @@ class ChannelWorstCase:
         return sets + ("+coupled" if self.couplings else "")
 
     def keys(self, inputs: tuple[str, ...]) -> tuple[str, ...]:
-        return self.KEYS
+        # The replay is code fingerprinted once per spec (replay_files), not a value to grid.
+        return tuple(k for k in self.KEYS if k not in ("replay", "replay_files"))
 
     def with_value(self, key: str, value: object):
         if key in ("channels", "couplings"):
@@ -373,6 +398,8 @@ class ChannelWorstCase:
                "lp_budget": self.lp_budget}
         if self.replay is not None:
             out["replay"] = self.replay
+        if self.replay_files:
+            out["replay_files"] = dict(self.replay_files)
         out["channels"] = {c.name: c.to_dict() for c in self.channels}
         if self.couplings:
             out["couplings"] = [c.to_dict() for c in self.couplings]
@@ -446,3 +473,31 @@ def check_channel_source(source: ChannelWorstCase, spec, ptype, key: str) -> Non
                             + ("a preset" if spec.plant.model is None else "an open plant closed by [[controllers]]"),
                             key=f"{key}.replay", value=source.replay)
         import_function(source.replay, f"{key}.replay", spec.plant.base_dir)
+        # Resolved here, where the spec's folder is known: the files enter the spec hash as [plant.files] do.
+        object.__setattr__(source, "replay_files", check_replay_files(source, spec.plant.base_dir, key))
+
+
+def check_replay_files(source: ChannelWorstCase, base_dir: str, key: str) -> tuple[tuple[str, str], ...]:
+    """The fingerprints of the files ``source.replay`` loads now, checked against ``source.replay_files`` if given.
+
+    Raises
+    ------
+    SpecError
+        A source file that cannot be read, or ``replay_files`` that differ from the files
+        now (a replay module edited since the spec was resolved, or during a run: a worker
+        checks again before it replays).
+    """
+    try:
+        now = reference_file_hashes(source.replay, base_dir)
+    except OSError as exc:
+        raise SpecError(f"cannot read the sources of the replay's module ({exc})", key=f"{key}.replay",
+                        value=source.replay) from None
+    listed, current = dict(source.replay_files), dict(now)
+    if listed and listed != current:
+        path = next(p for p in sorted(listed.keys() | current.keys()) if listed.get(p) != current.get(p))
+        why = ("is not a file the replay loads" if path not in current else
+               "the replay loads this file, which replay_files does not list" if path not in listed else
+               f"the file has changed (its sha256 is now {current[path]!r})")
+        raise SpecError(f"{why}; remove {key}.replay_files to record the files as they are now",
+                        key=f"{key}.replay_files.{path}", value=listed.get(path))
+    return now

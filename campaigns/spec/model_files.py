@@ -4,7 +4,9 @@ A spec's identity (its hash, hence the names of its chunks) must change when the
 a model changes, not only when its text does. :func:`model_file_hashes` names every file a
 ``[plant] model`` or ``nominal`` reference loads, with the SHA-256 of its bytes; the resolved
 spec records them as ``[plant.files]`` (path → sha256), so they enter the spec hash, the
-chunk tags and ``manifest.json``. A model file is named as the spec names it (relative to
+chunk tags and ``manifest.json``. A channels source's ``replay = "module:function"`` is
+fingerprinted the same way (:func:`reference_file_hashes`), recorded as the source's
+``replay_files``, whether or not its module is the model's. A model file is named as the spec names it (relative to
 the spec's folder), a module's source relative to its import root
 (``examples/pv_diesel_battery.py``), so the names do not depend on where the spec is read from.
 
@@ -40,7 +42,8 @@ from functools import lru_cache
 from importlib.metadata import packages_distributions
 from pathlib import Path
 
-__all__ = ["file_sha256", "file_signature", "import_root", "model_file_hashes", "module_sources"]
+__all__ = ["file_sha256", "file_signature", "import_root", "model_file_hashes", "module_sources",
+           "reference_file_hashes"]
 
 
 def file_sha256(data: bytes) -> str:
@@ -142,3 +145,18 @@ def model_file_hashes(files: dict[str, bytes]) -> tuple[tuple[str, str], ...]:
     the spec's folder; a module's source, relative to its import root) to the bytes read.
     """
     return tuple(sorted((path, file_sha256(data)) for path, data in files.items()))
+
+
+def reference_file_hashes(ref: str, base_dir: str | Path) -> tuple[tuple[str, str], ...]:
+    """``(path, sha256)`` of every source file a ``"package.module:function"`` reference can reach.
+
+    The files of :func:`module_sources` under the reference's :func:`import_root` (the same
+    files, named the same way, as the model's in ``[plant.files]``), sorted by path.
+
+    Raises
+    ------
+    OSError
+        A source file that cannot be read.
+    """
+    module = ref.split(":")[0]
+    return model_file_hashes(module_sources(module, import_root(module, base_dir)))

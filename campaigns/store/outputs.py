@@ -165,14 +165,17 @@ def spec_hash(spec: dict) -> str:
 
 
 def study_hash(spec: dict) -> str:
-    """:func:`spec_hash` of a resolved spec without the contents of the files it loads (``plant.files``).
+    """:func:`spec_hash` of a resolved spec without the contents of the files it loads (``plant.files``, and
+    the ``replay_files`` of its sources).
 
     Two runs with the same study hash and different spec hashes ask the same question of an
     edited model or data file: ``--resume`` recomputes every chunk of such a run instead of
     refusing it as another spec's.
     """
     plant = {k: v for k, v in spec.get("plant", {}).items() if k != "files"}
-    return spec_hash({**spec, "plant": plant})
+    sources = [{k: v for k, v in s.items() if k != "replay_files"} if isinstance(s, dict) else s
+               for s in spec.get("sources", [])]
+    return spec_hash({**spec, "plant": plant} | ({"sources": sources} if "sources" in spec else {}))
 
 
 def sort_results(df: pd.DataFrame) -> pd.DataFrame:
