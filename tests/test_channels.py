@@ -122,10 +122,10 @@ _NO_BUDGET = object()
 """``extra`` value that makes dP_b a box (ratio form) instead of box + budget."""
 
 
-def _spec(folder: Path, outputs='["df_1"]', replay="", extra="") -> Path:
+def _spec(folder: Path, outputs='["df_1"]', replay="", extra="", b_set="sum_budget") -> Path:
     (folder / "grid3.py").write_text(MODEL, encoding="utf-8")
     path = folder / "spec.toml"
-    b_set, extra = ("box", "") if extra is _NO_BUDGET else ("sum_budget", extra)
+    b_set, extra = ("box", "") if extra is _NO_BUDGET else (b_set, extra)
     path.write_text(SPEC.format(outputs=outputs, replay=replay, extra=extra, b_set=b_set), encoding="utf-8")
     return path
 
@@ -175,13 +175,13 @@ def _run(folder: Path, **kw) -> Path:
     return out
 
 
-def _box_closed_form(output: int) -> float:
-    """Worst |y| over the boxes dP_a ∈ ±0.05 and dP_b − 0.3 ∈ ±0.06, from simulated period pulses."""
+def _box_closed_form(output: int, a_a: float = 0.05) -> float:
+    """Worst |y| over the boxes dP_a ∈ ±a_a and dP_b − 0.3 ∈ ±0.06, from simulated period pulses."""
     g = ct.c2d(ct.ss(np.array([[0.0, 1.0], [-4.0, -1.2]]), np.array([[0.0, 0.0], [-1.0, -0.5]]),
                      np.array([[0.0, 1.0], [1.0, 0.0]]), np.zeros((2, 2))), 0.01)
     t = np.arange(0, 6.0 + 1e-9, 0.01)
     total = np.zeros(t.size)
-    for c, a in ((0, 0.05), (1, 0.3 * 0.2)):
+    for c, a in ((0, a_a), (1, 0.3 * 0.2)):
         for p in range(8):  # 8 periods of 0.5 s from t0 = 1 s; the last one holds to the horizon
             u = np.zeros((2, t.size))
             u[c, (t >= 1.0 + 0.5 * p - 1e-9) & ((t < 1.5 + 0.5 * p - 1e-9) | (p == 7))] = 1.0
@@ -508,3 +508,65 @@ def test_a_spec_pinning_replay_files_refuses_other_content(tmp_path, capsys):
     code, _, err = _cli(capsys, "validate", str(pinned))
     assert code == 2 and err.count("\n") == 1, err
     assert "pinned.toml: sources.loads.replay_files.gain.py=" in err and "the file has changed" in err, err
+
+
+_BOX_GRID = ('[[grid.zip]]\n"sources.loads.channels.dP_a.lower" = [-0.05, -0.1]\n'
+             '"sources.loads.channels.dP_a.upper" = [0.05, 0.1]\n')
+_COUPLING = '[[sources.couplings]]\ntype = "sum"\nchannels = ["dP_a", "dP_b"]\nlower = {lo}\nupper = {hi}\n'
+
+
+def test_a_grid_varies_one_channels_box(tmp_path):
+    out = _run(tmp_path, extra=_BOX_GRID, b_set="box")
+    results = pd.read_csv(out / "results.csv").sort_values("sources.loads.channels.dP_a.upper")
+    assert list(results["sources.loads.channels.dP_a.upper"]) == [0.05, 0.1]
+    # Each point is the closed form of its own box (1e-9: two simulators' round-off).
+    for worst, a in zip(results.worst, (0.05, 0.1), strict=True):
+        assert worst == pytest.approx(_box_closed_form(0, a), rel=1e-9, abs=1e-12)
+    channels = pd.read_csv(out / "worst_channels.csv")
+    wide = channels[(channels.item == results.item.iloc[1]) & (channels.channel == "dP_a")]
+    assert wide.deviation.abs().max() == pytest.approx(0.1, rel=1e-12)
+
+
+def test_a_grid_varies_a_couplings_limit_as_the_spec_would_state_it(tmp_path):
+    grid = '[[grid.zip]]\n"sources.loads.couplings[0].lower" = [-0.02, -0.04]\n' \
+           '"sources.loads.couplings[0].upper" = [0.02, 0.04]\n'
+    out = _run(tmp_path / "grid", extra=_COUPLING.format(lo=-0.01, hi=0.01) + grid)
+    gridded = pd.read_csv(out / "results.csv").sort_values("sources.loads.couplings[0].upper")
+    for worst, limit in zip(gridded.worst, (0.02, 0.04), strict=True):
+        direct = pd.read_csv(_run(tmp_path / f"direct{limit}", extra=_COUPLING.format(lo=-limit, hi=limit))
+                             / "results.csv").worst[0]
+        # The same set stated in the spec: the same LP search, the same bits.
+        assert worst == direct
+    assert gridded.worst.iloc[1] > gridded.worst.iloc[0]  # a looser coupling lets the worst case grow
+
+
+GRID_BAD = [
+    ("sources.loads.channels.dP_aa.upper", "is not a channel of the source 'loads'; did you mean 'dP_a'?"),
+    ("sources.loads.channels.dP_a.uper", "unknown key of channel 'dP_a'; did you mean 'upper'?"),
+    ("sources.loads.channels.dP_a", "unknown key of channel 'dP_a'; valid: set, lower, upper"),
+    ("sources.loads.channels.dP_a.upper.x", "grid one channel's key as channels.CHANNEL.KEY"),
+    ("sources.loads.channels", "grid one channel's key as channels.CHANNEL.KEY (e.g. channels.dP_a.upper)"),
+    ('"sources.loads.couplings[3].upper"', "the source 'loads' has 1 coupling (couplings[0] to couplings[0])"),
+    ("sources.loads.couplings.0.upper", "grid a coupling's key as couplings[I].KEY, I from 0 to 0"),
+    ('"sources.loads.couplings[0].spread"', "unknown key of a 'sum' coupling; valid: lower, per_period, upper"),
+    ('"sources.loads.couplings[0].uper"', "unknown key of a 'sum' coupling; did you mean 'upper'?"),
+    ("sources.loads.scal", "unknown key of the channels source 'loads'; did you mean 'scale'?"),
+    ("sources.loads.replay", "unknown key of the channels source 'loads'"),
+    ("sources.lods.scale", "use sources.NAME.KEY with NAME one of loads; did you mean 'loads'?"),
+]
+
+
+@pytest.mark.parametrize("path, message", GRID_BAD, ids=[p for p, _ in GRID_BAD])
+def test_a_grid_path_into_a_channels_source_that_does_not_exist_is_one_line(tmp_path, capsys, path, message):
+    extra = _COUPLING.format(lo=-0.02, hi=0.02) + f"\n[grid]\n{path} = [0.1]\n"
+    assert cli.main(["validate", str(_spec(tmp_path, extra=extra))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"grid.{path.strip(chr(34))}=[0.1]: {message}" in err, err
+
+
+def test_a_bad_value_at_a_grid_point_inside_a_channel_is_one_line(tmp_path, capsys):
+    extra = '[grid]\n"sources.loads.channels.dP_a.upper" = [0.1, -0.1]\n'
+    assert cli.main(["validate", str(_spec(tmp_path, extra=extra))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "grid.sources.loads.channels.dP_a.upper=-0.1: must satisfy lower <= 0 <= upper=-0.1" in err, err

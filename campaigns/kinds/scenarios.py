@@ -224,7 +224,7 @@ def _apply(spec: CampaignSpec, point: tuple[tuple[str, object], ...]):
             elif head == "controllers":
                 ctrls[rest[0]] = ctrls[rest[0]].with_value(rest[1], value)
             else:
-                srcs[rest[0]] = srcs[rest[0]].with_value(rest[1], value)
+                srcs[rest[0]] = srcs[rest[0]].with_value(".".join(rest[1:]), value)
         except SpecError as exc:
             raise SpecError(exc.what, key=f"grid.{path}", value=value) from None
     if point:

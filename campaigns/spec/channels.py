@@ -73,6 +73,7 @@ should not import the solver stack; a test keeps them equal)."""
 
 _REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
+_COUPLING_KEY = re.compile(r"^couplings\[(\d+)\]\.(\w+)$")
 
 
 @dataclass(frozen=True, slots=True)
@@ -385,10 +386,71 @@ class ChannelWorstCase:
         # The replay is code fingerprinted once per spec (replay_files), not a value to grid.
         return tuple(k for k in self.KEYS if k not in ("replay", "replay_files"))
 
+    def check_grid_key(self, key: str) -> None:
+        """Require ``key`` to address a gridable value of this source (the grid path after ``sources.NAME.``).
+
+        A scalar key (``scale``, ``tau``, ...), ``channels.CHANNEL.KEY`` (a key of
+        :class:`ChannelSet`, e.g. ``channels.dP_a.upper``) or ``couplings[I].KEY`` (a key of
+        the I-th ``[[sources.couplings]]`` from 0, e.g. ``couplings[0].upper``).
+
+        Raises
+        ------
+        SpecError
+            (key ``key``) A path that does not exist here, with the closest name.
+        """
+        head, _, rest = key.partition(".")
+        if head == "channels":
+            self._channel_key(key, rest)
+        elif head.startswith("couplings"):
+            self._coupling_key(key)
+        elif "." in key or key not in (scalars := tuple(k for k in self.keys(()) if k not in _TABLE_KEYS)):
+            raise SpecError(f"unknown key of the channels source {self.name!r}; {hint(head, scalars)} (or "
+                            "channels.CHANNEL.KEY, couplings[I].KEY)", key=key, value=None)
+
+    def _channel_key(self, key: str, rest: str) -> tuple[str, str]:
+        names = [c.name for c in self.channels]
+        name, _, k = rest.partition(".")
+        if not name or "." in k:
+            raise SpecError(f"grid one channel's key as channels.CHANNEL.KEY (e.g. channels.{names[0]}.upper)",
+                            key=key, value=None)
+        if name not in names:
+            raise SpecError(f"is not a channel of the source {self.name!r}; {hint(name, names)}", key=key,
+                            value=None)
+        keys = ChannelSet.KEYS
+        if k not in keys:
+            raise SpecError(f"unknown key of channel {name!r}; {hint(k, keys) if k else 'valid: ' + ', '.join(keys)}",
+                            key=key, value=None)
+        return name, k
+
+    def _coupling_key(self, key: str) -> tuple[int, str]:
+        m = _COUPLING_KEY.match(key)
+        n = len(self.couplings)
+        if m is None:
+            raise SpecError(f"grid a coupling's key as couplings[I].KEY, I from 0 to {n - 1} (the source has {n})"
+                            if n else f"the source {self.name!r} has no couplings", key=key, value=None)
+        i, k = int(m.group(1)), m.group(2)
+        if i >= n:
+            raise SpecError(f"the source {self.name!r} has {n} coupling{'s' * (n != 1)}" +
+                            (f" (couplings[0] to couplings[{n - 1}])" if n else ""), key=key, value=None)
+        keys = _COUPLING_GRID_KEYS[self.couplings[i].type]
+        if k not in keys:
+            raise SpecError(f"unknown key of a {self.couplings[i].type!r} coupling; {hint(k, keys)}", key=key,
+                            value=None)
+        return i, k
+
     def with_value(self, key: str, value: object):
-        if key in ("channels", "couplings"):
-            raise SpecError("is a table of tables; grid a scalar key (scale, tau, objective, ...)", key=key,
-                            value=value)
+        """A copy with the value at grid key ``key`` (:meth:`check_grid_key`) replaced, validated."""
+        self.check_grid_key(key)
+        head, _, rest = key.partition(".")
+        if head == "channels":
+            name, k = self._channel_key(key, rest)
+            chans = tuple(_replaced(c, k, value, f"channels.{name}") if c.name == name else c for c in self.channels)
+            return replace(self, channels=chans)
+        if head.startswith("couplings"):
+            i, k = self._coupling_key(key)
+            coups = list(self.couplings)
+            coups[i] = _replaced(coups[i], k, value, f"couplings[{i}]")
+            return replace(self, couplings=tuple(coups))
         return replace(self, **{key: value})
 
     def to_dict(self) -> dict:
@@ -404,6 +466,21 @@ class ChannelWorstCase:
         if self.couplings:
             out["couplings"] = [c.to_dict() for c in self.couplings]
         return out
+
+
+_TABLE_KEYS = ("name", "type", "channels", "couplings")
+"""Keys of a channels source that are no scalar grid key (its identity, and the tables gridded key by key)."""
+
+_COUPLING_GRID_KEYS = {"sum": ("lower", "upper", "per_period"), "together": ("spread",)}
+"""Gridable keys of a coupling by type (its type and channels are its structure)."""
+
+
+def _replaced(obj, key: str, value: object, prefix: str):
+    """``replace(obj, key=value)``, a SpecError's key prefixed by ``prefix``."""
+    try:
+        return replace(obj, **{key: value})
+    except SpecError as exc:
+        raise exc.within(prefix) from None
 
 
 def joint_set(channels, couplings=(), *, tau: float, t0: float, set_horizon: float, scale: float = 1.0):

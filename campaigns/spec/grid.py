@@ -1,4 +1,10 @@
-"""``[grid]``: cartesian axes and zipped groups of parameter paths, and the check of each path."""
+"""``[grid]``: cartesian axes and zipped groups of parameter paths, and the check of each path.
+
+A path is dotted: ``plant.H``, ``loop.delay``, ``controllers.DOBC.q_lambda``,
+``sources.NAME.KEY``; inside a channels source also one channel's key
+(``sources.loads.channels.dP_a.upper``) or one coupling's (``"sources.loads.couplings[0].upper"``,
+quoted in TOML for its brackets, couplings numbered from 0 in file order).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +13,7 @@ from dataclasses import dataclass
 
 from controllers import controller_type
 
+from .channels import ChannelWorstCase
 from .values import SpecError, hint, table_of
 from .loop_spec import LoopSpec
 
@@ -108,6 +115,16 @@ def parse_grid(raw: dict | None) -> GridSpec:
 
 
 def check_grid_path(spec, path: str, values: list) -> None:
+    """Require a grid path to name a key of the spec: ``plant.KEY``, ``plant.parameters.KEY``,
+    ``loop.KEY``, ``controllers.NAME.KEY``, ``sources.NAME.KEY`` and, in a channels source,
+    ``sources.NAME.channels.CHANNEL.KEY`` and ``sources.NAME.couplings[I].KEY``
+    (:meth:`~campaigns.spec.channels.ChannelWorstCase.check_grid_key`).
+
+    Raises
+    ------
+    SpecError
+        (key ``grid.PATH``, value the axis's values) A path that names no key, with the closest name.
+    """
     parts = path.split(".")
     head = parts[0]
     key = f"grid.{path}"
@@ -120,10 +137,18 @@ def check_grid_path(spec, path: str, values: list) -> None:
             raise SpecError(f"unknown {head} parameter; {hint(parts[-1], names)}", key=key, value=values)
         return
     items = {c.name: c for c in spec.controllers} if head == "controllers" else {s.name: s for s in spec.sources}
-    if len(parts) != 3 or parts[1] not in items:
+    if len(parts) < 3 or parts[1] not in items:
         raise SpecError(f"use {head}.NAME.KEY with NAME one of {', '.join(items)}; "
                         f"{hint(parts[1] if len(parts) > 1 else '', items)}", key=key, value=values)
     obj = items[parts[1]]
+    if isinstance(obj, ChannelWorstCase):
+        try:
+            obj.check_grid_key(".".join(parts[2:]))
+        except SpecError as exc:
+            raise SpecError(exc.what, key=key, value=values) from None
+        return
+    if len(parts) != 3:
+        raise SpecError(f"use {head}.NAME.KEY; {head}.{parts[1]} has no tables to grid into", key=key, value=values)
     allowed = (controller_type(obj.type).keys if head == "controllers" else obj.keys(spec.plant.plant_type().inputs))
     allowed = tuple(k for k in allowed if k not in ("name", "type"))
     if parts[2] not in allowed:

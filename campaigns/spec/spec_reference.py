@@ -97,12 +97,25 @@ def _limits_section() -> list[str]:
     return lines
 
 
+def _replay_paragraph() -> list[str]:
+    return ["#### `replay = \"module:function\"`: failures", "",
+            "`function(t, trajectories, **plant.parameters)` returns output name → samples at `t`. A replay that fails",
+            "*numerically* at a grid point is data: it raises anything but `TypeError`/`ValueError` (a `RuntimeError`,",
+            "ANDES's `ReplayError` after a voltage collapse, `numpy.linalg.LinAlgError`) or returns NaN/inf. The run",
+            "finishes, the linear prediction is kept, and `replay.csv`, `results.csv` and the report carry",
+            "`replay_status = \"failed: <reason>\"` (the samples NaN from the first non-finite one). Bad input is one",
+            "line naming the function, exit 2: a signature that does not take `(t, trajectories, **plant.parameters)`,",
+            "a `TypeError`/`ValueError`, `sys.exit`, a result that is no mapping, lacks an analysed output or holds",
+            "values of another shape (`campaigns.kinds.replay`).", ""]
+
+
 def spec_reference() -> str:
     """The Markdown reference of every spec key (the text of ``docs/spec-reference.md``)."""
     lines = ["# Campaign spec reference", "",
              "Generated from the spec classes by `campaigns.spec.spec_reference.spec_reference()`; a test keeps this",
              "file equal to its output. Units are in brackets. Grid paths (`[grid]`) address any key below as",
-             "`plant.KEY`, `plant.parameters.KEY`, `loop.KEY`, `controllers.NAME.KEY` or `sources.NAME.KEY`.", ""]
+             "`plant.KEY`, `plant.parameters.KEY`, `loop.KEY`, `controllers.NAME.KEY` or `sources.NAME.KEY`",
+             "(and, in a channels source, `sources.NAME.channels.CHANNEL.KEY` and `sources.NAME.couplings[I].KEY`).", ""]
     lines += ["## `[campaign]`", ""]
     rows = [("name", "required", "Campaign name (letters, digits, `_ . + -`); the default output folder."),
             ("kind", "required", "One of: " + "; ".join(f"`{k}`: {h.description}" for k, h in KIND_SPECS.items())),
@@ -156,8 +169,16 @@ def spec_reference() -> str:
             lines += ["#### `[sources.channels.NAME]`: one table per channel (a loop input)", ""]
             lines += _table(_class_rows(ChannelSet, skip=("name",)))
             lines += ["#### `[[sources.couplings]]`", ""] + _table(_class_rows(ChannelCoupling))
+            lines += _replay_paragraph()
     lines += ["## `[grid]`", "", "`PATH = [values]` axes (cartesian product, last fastest) and `[[grid.zip]]` groups of",
               "equal-length lists varied together.", ""]
+    lines += ["Inside a `type = \"channels\"` source a path also reaches one channel's key,",
+              "`sources.NAME.channels.CHANNEL.KEY` (any key of `[sources.channels.NAME]`, e.g.",
+              "`sources.loads.channels.dP_PQ_0.upper`), and one coupling's limit, `\"sources.NAME.couplings[I].KEY\"`",
+              "(quoted for its brackets; `I` counts the `[[sources.couplings]]` from 0 in file order; `lower`, `upper`,",
+              "`per_period` of a `sum` coupling, `spread` of a `together` one). `replay` and `replay_files` are not",
+              "gridable (the replay is code fingerprinted once per spec). A path that names nothing is one line with the",
+              "closest name.", ""]
     lines += ["## `[metrics]`", "", "`names = [...]`: a subset of the plant type's metrics (default: all).", ""]
     lines += ["## `[output]`", ""] + _table(_class_rows(OutputSpec))
     lines += ["## `[stress]` (stress)", ""] + _table(_class_rows(StressSpec))
