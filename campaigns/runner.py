@@ -97,8 +97,9 @@ def _write_long_results(store: Store, signals: dict[str, str]) -> dict[str, str]
 
     results = load_campaign(store.folder).results
     unit = signals.get(signals["output"], UNIT_NOT_GIVEN) if "output" in signals else None
-    store.write_table(LONG_RESULTS, results_long(results, signal_unit=unit))
-    return {col: u for col, u in column_units(results, signal_unit=unit).items() if u}
+    each = {k: v for k, v in signals.items() if k != "output"}  # a row's own output, a step's input: their units
+    store.write_table(LONG_RESULTS, results_long(results, signal_unit=unit, signal_units=each))
+    return {col: u for col, u in column_units(results, signal_unit=unit, signal_units=each).items() if u}
 
 
 def _reporter(progress: Progress | None) -> Callable[[int, int, float, float, bool], None]:

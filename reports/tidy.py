@@ -57,14 +57,37 @@ def _value_columns(results: pd.DataFrame) -> list[str]:
     return out
 
 
-def _unit(metric: str, campaign: str, overrides: Mapping[str, str] | None, signal_unit: str | None = None) -> str:
+def _unit(metric: str, campaign: str, overrides: Mapping[str, str] | None, signal_unit: str | None = None,
+          signal_units: Mapping[str, str] | None = None) -> str:
     if metric == "stable":
         return "bool"
+    if overrides and metric in overrides:
+        return str(overrides[metric])
+    if signal_units and metric in signal_units:
+        return str(signal_units[metric])  # a column named after a loop input: a step's amplitude
     return metric_unit(metric, signal_unit or campaign_signal_unit(campaign), overrides)
 
 
+def _text(value: Any) -> str | None:
+    return value.strip() or None if isinstance(value, str) else None
+
+
+def _row_units(results: pd.DataFrame, signal_unit: str | None,
+               signal_units: Mapping[str, str] | None) -> list[str | None]:
+    """The unit of the signal each row analyses (its metrics take it); None: the campaign's default.
+
+    A row names its output (``output``: an input's or a channels source's worst case) and, for a
+    channels source, that output's unit (``unit``); else it analyses the plant's output.
+    """
+    n = len(results)
+    units, outputs = ([_text(v) for v in results[c].tolist()] if c in results.columns else [None] * n
+                      for c in ("unit", "output"))
+    known = signal_units or {}
+    return [u or known.get(o) or signal_unit for u, o in zip(units, outputs, strict=True)]
+
+
 def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None,
-                 signal_unit: str | None = None) -> pd.DataFrame:
+                 signal_unit: str | None = None, signal_units: Mapping[str, str] | None = None) -> pd.DataFrame:
     """``results.csv`` as a tidy frame: one row per scenario, controller and metric.
 
     Parameters
@@ -78,11 +101,17 @@ def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None,
     signal_unit : str, optional
         Unit of the analysed output (from the plant or model record); the indices' units
         follow it (ISE of a voltage in p.u.: p.u.²·s). Default: by campaign (Hz, Table 2 p.u.).
+    signal_units : Mapping of str to str, optional
+        Unit of every signal of the plant (inputs and outputs, from its record). A row that
+        names its output (``output`` column: an input's or a channels source's worst case)
+        has its metrics in that output's unit (a ``unit`` column, written by channels
+        sources, wins); a column named after a signal (a step's amplitude ``dP_L``) is in
+        that signal's unit.
 
     Returns
     -------
     pandas.DataFrame
-        Columns :data:`LONG_COLUMNS`.  Every numeric or boolean column is a
+        Columns :data:`LONG_COLUMNS`, the unit following each row's quantity.  Every numeric or boolean column is a
         metric; booleans become 1.0/0.0 with unit ``bool``; empty cells (a
         metric that does not apply to that row) are left out rather than
         written as NaN.  Text columns (citations, band descriptions) are
@@ -110,12 +139,14 @@ def results_long(results: pd.DataFrame, units: Mapping[str, str] | None = None,
     long = long.sort_values(["_row", "_col"], kind="mergesort").drop(columns=["_row", "_col"])
     long = long[long["value"].map(lambda v: v is not None and not (isinstance(v, float) and math.isnan(v)))]
     long["value"] = long["value"].map(float)
-    long["unit"] = [_unit(m, c, units, signal_unit) for m, c in zip(long["metric"], long["campaign"], strict=True)]
+    rows = _row_units(results.reset_index(drop=True), signal_unit, signal_units)
+    long["unit"] = [_unit(m, c, units, rows[i], signal_units)
+                    for m, c, i in zip(long["metric"], long["campaign"], long.index, strict=True)]
     return long[list(LONG_COLUMNS)].reset_index(drop=True)
 
 
 def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None,
-                 signal_unit: str | None = None) -> dict[str, str]:
+                 signal_unit: str | None = None, signal_units: Mapping[str, str] | None = None) -> dict[str, str]:
     """Unit of every ``results.csv`` column, for a units row or the manifest.
 
     Parameters
@@ -124,37 +155,41 @@ def column_units(results: pd.DataFrame, units: Mapping[str, str] | None = None,
         ``results.csv``.
     units : Mapping of str to str, optional
         Overrides, as for :func:`results_long`.
-    signal_unit : str, optional
-        Unit of the analysed output, as for :func:`results_long`.
+    signal_unit, signal_units : optional
+        As for :func:`results_long`.
 
     Returns
     -------
     dict of str to str
         Column -> unit, in column order; ``""`` for labels and columns
-        without a known unit.  A column whose unit differs between the
-        campaigns of the file (ISE of Δf [Hz²·s] in Table 4, of a voltage
-        error [p.u.²·s] in Table 2) lists each, e.g.
-        ``"Hz²·s (table4) | p.u.²·s (table2)"``; ``results_long.csv``
-        carries the unit of each row.
+        without a known unit.  A column whose unit differs between its rows
+        lists each with the campaigns (several in the file) or the cases
+        that have it: ISE of Δf [Hz²·s] in Table 4, of a voltage error
+        [p.u.²·s] in Table 2 is ``"Hz²·s (table4) | p.u.²·s (table2)"``,
+        the bound of a frequency and of a diesel-power worst case
+        ``"Hz (freq) | p.u. (diesel)"``; ``results_long.csv`` carries the
+        unit of each row.
     """
     value_cols = set(_value_columns(results))
-    campaigns = list(dict.fromkeys(results["campaign"].astype(str))) if "campaign" in results else [""]
+    results = results.reset_index(drop=True)
+    campaigns = results["campaign"].astype(str) if "campaign" in results else pd.Series([""] * len(results))
+    by = campaigns if campaigns.nunique() > 1 or "case" not in results else results["case"].astype(str)
+    rows = _row_units(results, signal_unit, signal_units)
     out: dict[str, str] = {}
     for col in results.columns:
         if col not in value_cols:
             out[col] = ""
             continue
-        per = {}
-        for campaign in campaigns:
-            rows = results[results["campaign"].astype(str) == campaign] if "campaign" in results else results
-            if rows[col].notna().any():
-                per[campaign] = _unit(col, campaign, units, signal_unit)
-        distinct = list(dict.fromkeys(per.values()))
-        if len(distinct) <= 1:
-            out[col] = distinct[0] if distinct else _unit(col, "", units, signal_unit)
+        per: dict[str, list[str]] = {}
+        for i in np.flatnonzero(results[col].notna().to_numpy()):
+            unit = _unit(col, campaigns[i], units, rows[i], signal_units)
+            labels = per.setdefault(unit, [])
+            if by[i] not in labels:
+                labels.append(by[i])
+        if len(per) <= 1:
+            out[col] = next(iter(per), None) or _unit(col, "", units, signal_unit, signal_units)
         else:
-            by_unit = {u: [c for c, v in per.items() if v == u] for u in distinct}
-            out[col] = " | ".join(f"{u} ({', '.join(cs)})" for u, cs in by_unit.items())
+            out[col] = " | ".join(f"{u} ({', '.join(cs)})" for u, cs in per.items())
     return out
 
 

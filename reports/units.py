@@ -84,6 +84,10 @@ METRIC_UNITS: dict[str, str] = {
     "phase_at_0.1rad_s": "deg",
     "cutoff": "rad/s",
     "spectral_radius": "-",
+    # Worst cases of channels sources (campaigns.kinds.channel_results), in the unit of the row's output.
+    "worst": "{u}",
+    "worst_nadir": "{u}",
+    "worst_rocof": "{u}/s",
     # Worst-case rows of a loop with limits (campaigns.kinds.limits): bounds of the peak, relative gap.
     "df_max_lower": "{u}",
     "df_max_upper": "{u}",

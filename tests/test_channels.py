@@ -570,3 +570,15 @@ def test_a_bad_value_at_a_grid_point_inside_a_channel_is_one_line(tmp_path, caps
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert "grid.sources.loads.channels.dP_a.upper=-0.1: must satisfy lower <= 0 <= upper=-0.1" in err, err
+
+
+def test_long_results_carry_each_rows_output_unit(tmp_path):
+    tie = ('[[sources]]\nname = "tie"\ntype = "channels"\noutputs = ["dP_line"]\ntau = 0.5\nt0 = 1.0\n'
+           'set_horizon = 5.0\n\n[sources.channels.dP_c]\nset = "box"\nlower = -0.1\nupper = 0.1\n')
+    out = _run(tmp_path, extra=tie)
+    long = pd.read_csv(out / "results_long.csv")
+    worst = long[long.metric.isin(["worst", "worst_bound"])]
+    # df_1 is a frequency [Hz], dP_line a power [p.u.] (the model's units): each row in its own.
+    assert set(zip(worst.case, worst.unit)) == {("loads", "Hz"), ("tie", "p.u.")}
+    units = json.loads((out / "manifest.json").read_text())["units"]
+    assert units["worst"] == "Hz (loads) | p.u. (tie)" and units["worst_bound"] == units["worst"]

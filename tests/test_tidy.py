@@ -73,6 +73,41 @@ def test_column_units_name_mixed_units():
     assert units["stable"] == "bool"
 
 
+LFC_UNITS = {"df": "Hz", "dP_pv": "p.u.", "dP_L": "p.u.", "u": "p.u.", "dP_DG": "p.u."}
+"""The LFC record's signal units (controllers.PLANT_TYPES["lfc"].units, the part these rows use)."""
+
+
+def _worst_rows() -> pd.DataFrame:
+    """A step row, two input worst cases (diesel power [p.u.], Δf [Hz]) and a channels row of a tie-line flow."""
+    return pd.DataFrame({
+        "campaign": ["units"] * 4, "case": ["step", "diesel", "freq", "tie"],
+        "scenario": ["s0", "s1", "s2", "s3"], "controller": ["Integral"] * 4,
+        "dP_L": [0.1, np.nan, np.nan, np.nan],
+        "df_max": [0.56, np.nan, np.nan, np.nan],
+        "peak": [np.nan, 0.174, 0.770, np.nan], "bound": [np.nan, 0.174, 0.770, np.nan],
+        "worst": [np.nan, np.nan, np.nan, 0.031], "worst_bound": [np.nan, np.nan, np.nan, 0.031],
+        "output": [np.nan, "dP_DG", "df", "dP_tie"], "unit": [np.nan, np.nan, np.nan, "MW"],
+    })
+
+
+def test_each_long_row_has_the_unit_of_its_own_quantity():
+    long = results_long(_worst_rows(), signal_unit="Hz", signal_units=LFC_UNITS)
+    got = {(c, m): u for c, m, u in long[["case", "metric", "unit"]].itertuples(index=False, name=None)}
+    # The step's amplitude is a load [p.u.] and its peak a frequency [Hz]; an input worst case's
+    # bound is in its output's unit, a channels row's in the unit it names (MW, not in the record).
+    assert got == {("step", "dP_L"): "p.u.", ("step", "df_max"): "Hz",
+                   ("diesel", "peak"): "p.u.", ("diesel", "bound"): "p.u.",
+                   ("freq", "peak"): "Hz", ("freq", "bound"): "Hz",
+                   ("tie", "worst"): "MW", ("tie", "worst_bound"): "MW"}
+
+
+def test_column_units_list_the_cases_of_each_unit():
+    units = column_units(_worst_rows(), signal_unit="Hz", signal_units=LFC_UNITS)
+    assert units["bound"] == "p.u. (diesel) | Hz (freq)" and units["peak"] == units["bound"]
+    assert units["worst"] == "MW" and units["worst_bound"] == "MW" and units["dP_L"] == "p.u."
+    assert units["output"] == "" and units["unit"] == ""
+
+
 @pytest.fixture(scope="module")
 def paper_folder(tmp_path_factory):
     return write_paper_campaign(tmp_path_factory.mktemp("paper"))
