@@ -552,6 +552,7 @@ GRID_BAD = [
     ('"sources.loads.couplings[0].uper"', "unknown key of a 'sum' coupling; did you mean 'upper'?"),
     ("sources.loads.scal", "unknown key of the channels source 'loads'; did you mean 'scale'?"),
     ("sources.loads.replay", "unknown key of the channels source 'loads'"),
+    ("sources.loads.scale.k", "unknown key of the channels source 'loads'; did you mean 'scale'?"),
     ("sources.lods.scale", "use sources.NAME.KEY with NAME one of loads; did you mean 'loads'?"),
 ]
 

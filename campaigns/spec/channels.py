@@ -399,11 +399,12 @@ class ChannelWorstCase:
             (key ``key``) A path that does not exist here, with the closest name.
         """
         head, _, rest = key.partition(".")
+        scalars = tuple(k for k in self.keys(()) if k not in _TABLE_KEYS)
         if head == "channels":
             self._channel_key(key, rest)
         elif head.startswith("couplings"):
             self._coupling_key(key)
-        elif "." in key or key not in (scalars := tuple(k for k in self.keys(()) if k not in _TABLE_KEYS)):
+        elif rest or key not in scalars:
             raise SpecError(f"unknown key of the channels source {self.name!r}; {hint(head, scalars)} (or "
                             "channels.CHANNEL.KEY, couplings[I].KEY)", key=key, value=None)
 
