@@ -127,8 +127,10 @@ def replay_section(b: SectionBuilder) -> Section | None:
         output = worst.get(str(item), g["output"].iloc[0])
         one = g[g["output"] == output]
         title = f"{one['case'].iloc[0]} / {one['controller'].iloc[0]}: {output}"
-        blocks.append(b.figure(replay_svg, one, title, caption=f"{title}: the worst disturbance's linear prediction "
-                                                               "and its replay."))
+        status = str(one["replay_status"].iloc[0]) if "replay_status" in one.columns else REPLAY_OK
+        replay = "its replay" if status == REPLAY_OK else f"its replay, which {status} (drawn up to where it stopped)"
+        blocks.append(b.figure(replay_svg, one, title,
+                               caption=f"{title}: the worst disturbance's linear prediction and {replay}."))
     return make_section("replay", "Replay in the source simulator", blocks)
 
 

@@ -302,7 +302,7 @@ def test_a_replay_that_fails_at_one_grid_point_is_a_row_and_the_run_finishes(tmp
     assert case["replay"]["df_1"]["replay"][-1] is None
     html = (out / "report.html").read_text(encoding="utf-8")
     n_failed = 1 if fn != "replay_fails" else 2
-    assert f"{n_failed} of 2 replayed outputs failed" in html
+    assert f"{n_failed} of 2 replayed outputs failed" in html and "and its replay, which failed: " in html
     assert ("non-finite values of" if fn == "replay_diverges" else "TDS stopped at t=3.2 s") in html
 
 
