@@ -50,11 +50,12 @@ from ..spec.campaign_spec import CampaignSpec
 from ..spec.grid import GridSpec
 from ..spec.sources import InputWorstCase, StepSource, WorstCaseSource
 from ..spec.tune_kind import tuned_name
-from ..spec.tune_spec import TuneSpec
+from ..spec.tune_spec import CERTIFIED_OBJECTIVE, FALSIFIED_OBJECTIVE, TuneSpec
 from .kind import KindPlan, register_kind
 from .scenarios import (Chunk, ChunkContext, closed_loop, describe_row, input_worst_case_set, plan, run_chunk,
                         stable_hash, trace_frame, worst_case_set)
 from .sweep import SweepKind
+from .tune_limits import CERTIFICATE_PREFIX, limited_bounds, minimised, point_status
 
 __all__ = ["POINT_PREFIX", "TuneKind", "TuneProblem", "TuneResult", "TuneState", "TuneTask", "evaluate_point",
            "point_id"]
@@ -121,13 +122,30 @@ def _tune_key(exc: SpecError, tune: TuneSpec) -> SpecError:
 
 @dataclass(frozen=True, slots=True)
 class TuneTask:
-    """One parameter vector to evaluate (``traces``: also return the worst-case trajectories)."""
+    """One parameter vector to evaluate.
+
+    ``traces``: also return the worst-case trajectories; ``certify``: on a plant with limits,
+    bound every worst case by falsification and the MILP certificate whatever
+    ``limited_objective`` says (the certificate at the optimum; trajectories of a limited
+    loop come only with it).
+    """
 
     id: str
     values: tuple[float, ...]
     problem: TuneProblem
     traces: bool = False
     grid: bool = True
+    certify: bool = False
+
+    def __post_init__(self) -> None:
+        limited = bool(self.problem.base.plant.limits)
+        if self.traces and limited and not self.certifies:
+            raise ValueError(f"TuneTask: traces={self.traces!r} on a plant with limits needs certify=True")
+
+    @property
+    def certifies(self) -> bool:
+        """Whether a limited loop's worst cases get their MILP certificate."""
+        return self.certify or self.problem.tune.limited_objective == CERTIFIED_OBJECTIVE
 
 
 @dataclass(slots=True)
@@ -186,8 +204,12 @@ def _largest(steps: dict[str, float], rows: list[dict], metrics: tuple[str, ...]
 
 
 def _score(tune: TuneSpec, stable: bool, radius: float, worst: float, bound: float,
-           steps: dict[str, float]) -> tuple[dict, float]:
-    """The point's verdict and the fitness the optimiser sees (see :class:`TuneSpec` ``penalty``)."""
+           steps: dict[str, float], falsified: bool) -> tuple[dict, float]:
+    """The point's verdict and the fitness the optimiser sees (see :class:`TuneSpec` ``penalty``).
+
+    ``falsified``: the fitness is the attained (falsified) worst case of a loop with limits,
+    otherwise the certified bound; a point without a finite one scores the penalty.
+    """
     if not stable:
         return {"worst": math.nan, "bound": math.nan, "feasible": False, "violation": math.nan}, \
             2.0 * tune.penalty * radius
@@ -196,9 +218,23 @@ def _score(tune: TuneSpec, stable: bool, radius: float, worst: float, bound: flo
         v = steps.get(m, math.nan)
         excess += _UNDEFINED_EXCESS if math.isnan(v) else max(0.0, v / lim - 1.0)
     feasible = excess == 0.0
-    # The certificate, not the attained value: a gap-limited search must not look better than it is.
-    fitness = bound if feasible else tune.penalty * (1.0 + excess)
+    # The certificate, not the attained value: a gap-limited search must not look better than it is
+    # (a limited loop's falsified objective is a lower bound by choice, and says so in its outputs).
+    value = worst if falsified else bound
+    if not math.isfinite(value):
+        value = tune.penalty
+    fitness = value if feasible else tune.penalty * (1.0 + excess)
     return {"worst": worst, "bound": bound, "feasible": feasible, "violation": excess}, fitness
+
+
+def _worst_bounds(loop, item, task: TuneTask, ctx, obj) -> tuple[dict, dict, float, float]:
+    """One worst-case item's row, trajectories, attained value and bound (linear engine or limited bounds)."""
+    tune = task.problem.tune
+    if not item.scenario.plant.limits:
+        row, tr = _worst_row(loop, item, tune.objective, tune.lp_budget, task.traces, ctx.trace_every)
+        return row, tr, row[obj.column], row["bound"]
+    joint, output = _set_of(item.scenario.source)
+    return limited_bounds(loop, item, ctx, joint, output, task.certifies)
 
 
 def evaluate_point(task: TuneTask) -> TuneResult:
@@ -225,6 +261,9 @@ def evaluate_point(task: TuneTask) -> TuneResult:
     traces: dict[str, pd.DataFrame] = {}
     worst, bound, where = -math.inf, -math.inf, ""
     steps: dict[str, float] = {}
+    statuses: list[str] = []
+    limited = bool(spec.plant.limits)
+    said = minimised(tune, limited)
     for key, members in groups.items():
         loop = loops[key]
         if not stable:
@@ -238,16 +277,23 @@ def evaluate_point(task: TuneTask) -> TuneResult:
             _largest(steps, res.rows, ctx.metrics)
         for it in members:
             if isinstance(it.scenario.source, (WorstCaseSource, InputWorstCase)):
-                row, tr = _worst_row(loop, it, tune.objective, tune.lp_budget, task.traces, ctx.trace_every)
-                rows.append(describe_row(it, ctx, True, float(loop.spectral_radius)) | row)
+                row, tr, value, upper = _worst_bounds(loop, it, task, ctx, obj)
+                rows.append(describe_row(it, ctx, True, float(loop.spectral_radius)) | row | {"minimised": said})
                 traces.update(tr)
-                if obj.sign * row[obj.column] > worst:
-                    worst, where = obj.sign * row[obj.column], _where(it, tune.paths)
-                bound = max(bound, obj.sign * row["bound"])
-    verdict, fitness = _score(tune, stable, radius, worst, bound, steps)
+                statuses.append(row["status"])
+                if obj.sign * value > worst:
+                    worst, where = obj.sign * value, _where(it, tune.paths)
+                # NaN (no certificate) anywhere leaves the point without a bound.
+                bound = math.nan if math.isnan(upper) or math.isnan(bound) else max(bound, obj.sign * upper)
+    falsified = limited and not task.certifies
+    verdict, fitness = _score(tune, stable, radius, worst, bound, steps, falsified)
     record = {p: v for p, v in zip(tune.paths, task.values)}
-    record |= {"objective": tune.objective, "stable": stable, "spectral_radius": radius, **verdict,
+    record |= {"objective": tune.objective, "minimised": said, "stable": stable, "spectral_radius": radius, **verdict,
                "worst": obj.sign * verdict["worst"], "bound": obj.sign * verdict["bound"], "where": where}
+    if limited:
+        b, w = verdict["bound"], verdict["worst"]
+        record |= {"gap": (b - w) / b if stable and b > 0 else math.nan,
+                   "status": point_status(statuses) if stable else "unstable"}
     if any(isinstance(s, StepSource) for s in spec.sources):
         record |= {f"step_{m}": steps.get(m, math.nan) for m in spec.resolved_metrics}
     record["fitness"] = float(fitness)
@@ -266,6 +312,7 @@ class TuneState:
     order: list[tuple[str, str]] = field(default_factory=list)
     results: dict[str, TuneResult] = field(default_factory=dict)
     outcome: dict = field(default_factory=dict)
+    certificate: TuneResult | None = None
 
 
 def _reference_values(spec: CampaignSpec, paths: tuple[str, ...]) -> tuple[float, ...] | None:
@@ -335,7 +382,7 @@ class TuneKind(SweepKind):
                           else ("tune.parameters", params))
             raise SpecError(f"every probed point (centre and corners of the ranges) is unstable on some grid loop "
                             f"(smallest spectral radius {rho:.6f} >= 1)", key=key, value=value)
-        return KindPlan((), {}, spec.tune.max_evaluations(), TuneState(problem, reference))
+        return KindPlan((), {}, spec.tune.max_evaluations() + _certificates(spec), TuneState(problem, reference))
 
     @property
     def task(self):
@@ -346,15 +393,16 @@ class TuneKind(SweepKind):
         return 1
 
     def stale(self, done, plan):
-        return {c for c in done if not c.startswith(POINT_PREFIX)}
+        return {c for c in done if not c.startswith((POINT_PREFIX, CERTIFICATE_PREFIX))}
 
     def execute(self, executor, work, plan, store, done, record):
         """Search, then the landscape grid and the reference point, each point evaluated once.
 
         The plan's total bounds the search's evaluations (generations × population) plus the
-        landscape and the reference; scipy's polish (L-BFGS-B) decides its count as it goes.
-        From the polish on, every result carries the revised total: the points evaluated so
-        far (resumed included) and the landscape and reference points still to come.
+        landscape, the reference and, on a plant with limits, the certificate at the optimum;
+        scipy's polish (L-BFGS-B) decides its count as it goes. From the polish on, every
+        result carries the revised total: the points evaluated so far (resumed included) and
+        the landscape, reference and certificate still to come.
         """
         state: TuneState = plan.detail
         tune = state.problem.tune
@@ -363,10 +411,12 @@ class TuneKind(SweepKind):
         if state.reference is not None:
             later.append(state.reference)
         later_ids = {point_id(_snap(v, state.reference)) for v in later}
+        points_done = {c for c in done if c.startswith(POINT_PREFIX)}
+        certificates = _certificates(spec)
         searching = [True]
 
         def total_now() -> int | None:
-            return None if searching[0] else len(later_ids.union(done, state.results))
+            return None if searching[0] else len(later_ids.union(points_done, state.results)) + certificates
 
         def polishing() -> None:
             searching[0] = False
@@ -397,6 +447,8 @@ class TuneKind(SweepKind):
             evaluate(_landscape_points(tune), "landscape")
         if state.reference is not None:
             evaluate([state.reference], "reference")
+        if certificates:
+            _certify_best(executor, state, store, done, record, total_now())
 
     def finish(self, spec, plan, store):
         return _write_outputs(spec, plan.detail, store)
@@ -406,9 +458,32 @@ class TuneKind(SweepKind):
         items, _ = state.problem.items(_probe_points(spec.tune, None)[0])
         n_loops = len({it.loop_key for it in items})
         n_sets = sum(isinstance(s, (WorstCaseSource, InputWorstCase)) for s in spec.sources)
+        limited = bool(spec.plant.limits)
+        certified = " + the optimum's certificate" if limited else ""
         return (f"kind=tune, {len(spec.tune.paths)} parameters ({', '.join(spec.tune.paths)}) of "
                 f"{state.problem.controller!r}, {n_loops} loops x {n_sets} worst-case sets, objective "
-                f"{spec.tune.objective}, at most {spec.tune.max_evaluations()} evaluations")
+                f"{spec.tune.objective} (minimising the {minimised(spec.tune, limited)}), at most "
+                f"{spec.tune.max_evaluations()} evaluations{certified}")
+
+
+def _certificates(spec: CampaignSpec) -> int:
+    """Evaluations after the search: the optimum's certificate on a plant with limits (1), else none."""
+    return 1 if spec.plant.limits else 0
+
+
+def _certify_best(executor, state: TuneState, store, done: set[str], record: Callable, total: int) -> None:
+    """The optimum's certificate (falsify + MILP, trajectories), one more stored evaluation (resumed if done)."""
+    best = _best(state)
+    if best is None:
+        return
+    cid = CERTIFICATE_PREFIX + best.removeprefix(POINT_PREFIX)
+    if cid in done:
+        state.certificate = store.read_blob(cid)
+        return
+    task = TuneTask(cid, state.results[best].values, state.problem, traces=True, certify=True)
+    for result in executor.map_unordered(evaluate_point, [task]):
+        state.certificate = result
+        record(result, total)
 
 
 def _snap(values: tuple[float, ...], reference) -> tuple[float, ...]:
@@ -456,23 +531,30 @@ def _search(tune: TuneSpec, seed: int, reference, evaluate: Callable, polishing:
 # --------------------------------------------------------------------------- outputs
 
 _LEADING = ("eval", "origin", "point")
-_TRAILING = ("objective", "worst", "bound", "margin", "feasible", "stable", "spectral_radius", "violation")
+_TRAILING = ("objective", "minimised", "worst", "bound", "margin", "feasible", "stable", "spectral_radius",
+             "violation")
+_CERTIFIED_FIELDS = ("worst", "bound", "gap", "status")
+"""The certificate at the optimum, in ``tune.csv`` as ``certified_<field>`` (``worst``: lower, ``bound``: upper)."""
 
 
 def _tune_table(spec: CampaignSpec, state: TuneState, best: str | None) -> pd.DataFrame:
     from .margins import margin
 
     tune = spec.tune
+    cert = state.certificate.record if state.certificate is not None else None
     rows = []
     for n, (pid, origin) in enumerate(state.order):
         rec = dict(state.results[pid].record)
         worst = rec["worst"]
-        rows.append({"eval": n, "origin": origin, "point": pid, **{p: rec[p] for p in tune.paths},
-                     "objective": rec["objective"], "worst": worst, "bound": rec["bound"],
-                     "margin": tune.limit - abs(worst) if math.isfinite(worst) else math.nan,
-                     "scale_margin": margin(abs(worst), tune.limit) if math.isfinite(worst) and worst else math.nan,
-                     **{k: v for k, v in rec.items() if k not in tune.paths and k not in ("objective", "worst", "bound")},
-                     "best": pid == best})
+        row = {"eval": n, "origin": origin, "point": pid, **{p: rec[p] for p in tune.paths},
+               "objective": rec["objective"], "worst": worst, "bound": rec["bound"],
+               "margin": tune.limit - abs(worst) if math.isfinite(worst) else math.nan,
+               "scale_margin": margin(abs(worst), tune.limit) if math.isfinite(worst) and worst else math.nan,
+               **{k: v for k, v in rec.items() if k not in tune.paths and k not in ("objective", "worst", "bound")},
+               "best": pid == best}
+        if cert is not None:
+            row |= {f"certified_{k}": cert[k] if pid == best else math.nan for k in _CERTIFIED_FIELDS}
+        rows.append(row)
     df = pd.DataFrame(rows)
     first = [c for c in (*_LEADING, *tune.paths, *_TRAILING) if c in df.columns]
     return df[first + [c for c in df.columns if c not in first]]
@@ -522,18 +604,43 @@ def _comparison(spec: CampaignSpec, state: TuneState, points: dict[str, str]) ->
         res = state.results[pid]
         rec = res.record
         col = {("parameter", p, ""): v for p, v in zip(tune.paths, res.values)}
-        col[(f"worst {tune.objective} (tune sets and loops)", "", "")] = rec["worst"]
+        said = "" if not spec.plant.limits else f", {rec['minimised']}"
+        col[(f"worst {tune.objective} (tune sets and loops{said})", "", "")] = rec["worst"]
         col[(f"margin to limit {tune.limit:g}", "", "")] = tune.limit - abs(rec["worst"]) if rec["stable"] else math.nan
         col |= {("nominal step", k.removeprefix("step_"), ""): v for k, v in rec.items() if k.startswith("step_")}
         items, _ = state.problem.items(res.values, grid=False)
         loop = closed_loop(*items[0].loop_key)
-        if loop.stable and _lfc_family(spec):
+        if loop.stable and _lfc_family(spec) and not spec.plant.limits:  # Table 3's sets are the linear engine's
             col |= {(q, case, unit): v for q, case, unit, v in _table3_rows(loop, test)}
         columns[label] = col
     keys = list(dict.fromkeys(k for c in columns.values() for k in c))
     return pd.DataFrame([{"quantity": q, "case": case, "unit": unit,
                           **{label: c.get((q, case, unit), math.nan) for label, c in columns.items()}}
                          for q, case, unit in keys])
+
+
+def _best_with_traces(spec: CampaignSpec, state: TuneState, best: str) -> TuneResult:
+    """The optimum with its trajectories: re-run (linear loop) or its certificate (loop with limits), checked.
+
+    A re-run must give the stored worst case (the engine is deterministic); a certificate's
+    simulated lower bound starts from the same falsification, so it is never below a falsified
+    objective's stored value.
+    """
+    stored = state.results[best].record["worst"]
+    if spec.plant.limits:
+        cert = state.certificate
+        if cert is None or cert.values != state.results[best].values:
+            raise RuntimeError(f"tune: best point {best}: its certificate is missing")
+        falsified = spec.tune.limited_objective == FALSIFIED_OBJECTIVE
+        if falsified and cert.record["worst"] < stored * (1 - 1e-9) - 1e-12:
+            raise RuntimeError(f"tune: best point {best}: certified lower={cert.record['worst']!r} is below the "
+                               f"falsified worst={stored!r}")
+        return cert
+    rerun = evaluate_point(TuneTask(best, state.results[best].values, state.problem, traces=True))
+    if not math.isclose(rerun.record["worst"], stored, rel_tol=1e-9, abs_tol=1e-12):
+        raise RuntimeError(f"tune: best point {best}: re-run worst={rerun.record['worst']!r} differs from the "
+                           f"stored worst={stored!r}")
+    return rerun
 
 
 def _write_outputs(spec: CampaignSpec, state: TuneState, store) -> tuple[str, ...]:
@@ -551,11 +658,7 @@ def _write_outputs(spec: CampaignSpec, state: TuneState, store) -> tuple[str, ..
     frames = []
     if best is not None:
         labels["best"] = best
-        rerun = evaluate_point(TuneTask(best, state.results[best].values, state.problem, traces=True))
-        stored = state.results[best].record["worst"]
-        if not math.isclose(rerun.record["worst"], stored, rel_tol=1e-9, abs_tol=1e-12):
-            raise RuntimeError(f"tune: best point {best}: re-run worst={rerun.record['worst']!r} differs from the "
-                               f"stored worst={stored!r}")
+        rerun = _best_with_traces(spec, state, best)
         for i, (item_id, frame) in enumerate(sorted(rerun.traces.items())):
             row = next(r for r in rerun.rows if r["item"] == item_id)
             name = f"traces/tune_best_{row['case']}_{i:02d}.csv"
@@ -572,8 +675,12 @@ def _write_outputs(spec: CampaignSpec, state: TuneState, store) -> tuple[str, ..
     if labels:
         store.write_table("tune_comparison.csv", _comparison(spec, state, labels))
         files.append("tune_comparison.csv")
+    limited = bool(spec.plant.limits)
     summary = {"objective": spec.tune.objective, "limit": spec.tune.limit, "parameters": list(spec.tune.paths),
-               "evaluations": len(state.order), "search": state.outcome,
+               "limited_objective": spec.tune.limited_objective if limited else None,
+               "minimised": minimised(spec.tune, limited), "evaluations": len(state.order), "search": state.outcome,
+               "certificate": None if state.certificate is None else {
+                   "point": state.certificate.id, **{k: state.certificate.record[k] for k in _CERTIFIED_FIELDS}},
                "best": None if best is None else {"point": best, **{
                    k: v for k, v in state.results[best].record.items()}},
                "reference": None if "reference" not in labels else {

@@ -68,7 +68,7 @@ def check_limited(spec) -> None:
     ------
     SpecError
         Without limits: a worst-case source that sets a search key. With limits: a kind
-        other than ``sweep``, a signal unknown or not computed by some controller's loop, a
+        other than ``sweep`` or ``tune``, a signal unknown or not computed by some controller's loop, a
         worst-case objective other than the peak, a set shorter than the loop's horizon.
     """
     plant = spec.plant
@@ -81,9 +81,8 @@ def check_limited(spec) -> None:
                     raise SpecError("is only used with [[plant.limits]]", key=f"sources.{s.name}.{key}",
                                     value=getattr(s, key))
         return
-    if spec.kind != "sweep":
-        why = {"stress": "its margin scales the set linearly, which a loop with limits does not follow",
-               "tune": "tuning minimises the linear certified worst case"}.get(spec.kind, "")
+    if spec.kind not in ("sweep", "tune"):
+        why = {"stress": "its margin scales the set linearly, which a loop with limits does not follow"}.get(spec.kind, "")
         raise SpecError(f"kind={spec.kind!r} takes no limits ({why})", key="plant.limits",
                         value=[limit_label(el) for el in plant.limits])
     for s in worst:

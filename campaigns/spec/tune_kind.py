@@ -11,7 +11,7 @@ from .grid import check_grid_path
 from .kind_spec import register_kind_spec
 from .sources import InputWorstCase, StepSource, WorstCaseSource
 from .sweep_kind import SWEEP_TABLES, SweepKindSpec
-from .tune_spec import TuneSpec, parse_tune
+from .tune_spec import FALSIFIED_OBJECTIVE, TuneSpec, parse_tune
 
 __all__ = ["TuneKindSpec", "tuned_design", "tuned_name"]
 
@@ -34,7 +34,8 @@ class TuneKindSpec(SweepKindSpec):
     name = "tune"
     tables = SWEEP_TABLES + ("tune",)
     description = ("the controller parameters (ranges in [tune.parameters]) that minimise the certified worst "
-                   "case over every worst-case source and grid loop, by differential evolution")
+                   "case over every worst-case source and grid loop, by differential evolution (with "
+                   "[[plant.limits]]: the falsified or the certified worst case, tune.limited_objective)")
 
     def parse_extra(self, raw):
         if "tune" not in raw:
@@ -49,6 +50,7 @@ class TuneKindSpec(SweepKindSpec):
         super().check(spec)
         tune = spec.tune
         self._check_objective(spec, tune)
+        self._check_limited(spec, tune)
         names = [c.name for c in spec.controllers]
         if tune.controller is not None and tune.controller not in names:
             raise SpecError(f"must name a [[controllers]] entry; {hint(tune.controller, names)}",
@@ -91,6 +93,23 @@ class TuneKindSpec(SweepKindSpec):
             raise SpecError("kind='tune' minimises a worst case: add a worstcase source", key="sources",
                             value=[s.name for s in spec.sources])
 
+    @staticmethod
+    def _check_limited(spec, tune):
+        """Keys that only one of a linear or a limited plant uses, refused on the other."""
+        default = TuneSpec.__dataclass_fields__
+        if not spec.plant.limits:
+            if tune.limited_objective != FALSIFIED_OBJECTIVE:
+                raise SpecError("is only used with [[plant.limits]]", key="tune.limited_objective",
+                                value=tune.limited_objective)
+            return
+        if tune.objective != "peak":
+            raise SpecError("with [[plant.limits]] only objective = 'peak' is bounded (falsification and MILP)",
+                            key="tune.objective", value=tune.objective)
+        if tune.lp_budget != default["lp_budget"].default:
+            raise SpecError("is not used with [[plant.limits]] (falsification and MILP bound the worst case; the "
+                            "sources' max_simulations and milp_time_limit set their effort)", key="tune.lp_budget",
+                            value=tune.lp_budget)
+
     def check_stress(self, spec):
         if spec.stress is not None:
             raise SpecError("is only used by kind='stress'", key="stress", value="{...}")
@@ -98,6 +117,8 @@ class TuneKindSpec(SweepKindSpec):
     def to_dict(self, spec, out):
         super().to_dict(spec, out)
         out["tune"] = spec.tune.as_dict()
+        if spec.plant.limits:
+            out["tune"]["limited_objective"] = spec.tune.limited_objective
 
 
 register_kind_spec(TuneKindSpec())

@@ -15,6 +15,10 @@ The tuned parameters are addressed by the grid's paths (``controllers.DOBC.q_lam
     [tune.constraints]
     q_lambda_min = 0.003      # floor on every DOBC's λ [s]
     ISE = 0.05                # upper limit on the nominal step's ISE
+
+A plant with ``[[plant.limits]]`` is not linear: each evaluation is its falsified worst case
+(``limited_objective = "falsified"``, a lower bound, fast) or its MILP certificate
+(``"certified"``, an upper bound, slow), see :mod:`campaigns.kinds.tune_limits`.
 """
 
 from __future__ import annotations
@@ -22,11 +26,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from .values import (SpecError, boolean, check_keys, integer, label, number, optional, positive, string,
+from .values import (SpecError, boolean, check_keys, choice, integer, label, number, optional, positive, string,
                       table_of)
 from .grid import flatten  # bare dotted keys arrive as nested tables, as in [grid]
 
-__all__ = ["TuneSpec", "parse_tune"]
+__all__ = ["CERTIFIED_OBJECTIVE", "FALSIFIED_OBJECTIVE", "LIMITED_OBJECTIVES", "MAX_COMPUTE_HOURS", "MIN_POPULATION",
+           "TuneSpec", "parse_tune"]
+
+FALSIFIED_OBJECTIVE = "falsified"
+"""``limited_objective``: minimise the falsified worst case of a loop with limits (a lower bound)."""
+CERTIFIED_OBJECTIVE = "certified"
+"""``limited_objective``: minimise the MILP's certified upper bound of a loop with limits."""
+LIMITED_OBJECTIVES = (FALSIFIED_OBJECTIVE, CERTIFIED_OBJECTIVE)
+"""The values of ``limited_objective``."""
+MIN_POPULATION = 5
+"""Smallest population scipy's differential evolution draws, whatever ``popsize`` (its 'best2bin' needs 5)."""
+MAX_COMPUTE_HOURS = 24.0
+"""Default ``max_compute_hours``: the most single-worker compute a tune's size guard lets through [h]."""
 
 
 def _range(key: str, value: object) -> tuple[float, float]:
@@ -81,6 +97,13 @@ class TuneSpec:
         Most LPs per worst case of a set with ramp or total-variation limits (the engine's
         ``lp_budget``); a search stopped by it reports its gap, and the optimiser minimises the
         certified bound, never the attained value alone.
+    limited_objective : str
+        With ``[[plant.limits]]`` only: what an evaluation of the limited loop minimises,
+        ``"falsified"`` (the falsified worst case, a lower bound: fast) or ``"certified"`` (the
+        MILP's proved upper bound: slow). Either way the optimum is certified once afterwards.
+    max_compute_hours : float
+        Size guard [h]: ``validate`` and ``run`` refuse a tune whose estimated single-worker
+        compute (most evaluations × the cost of one, :mod:`campaigns.kinds.tune_costs`) exceeds it.
     """
 
     parameters: tuple[tuple[str, tuple[float, float]], ...] = ()
@@ -98,10 +121,12 @@ class TuneSpec:
     polish: bool = False
     landscape: int = 0
     lp_budget: int = 40
+    limited_objective: str = FALSIFIED_OBJECTIVE
+    max_compute_hours: float = MAX_COMPUTE_HOURS
 
     KEYS: ClassVar[tuple[str, ...]] = ("parameters", "controller", "objective", "constraints", "limit", "penalty",
                                        "popsize", "maxiter", "tol", "mutation", "recombination", "polish",
-                                       "landscape", "lp_budget")
+                                       "landscape", "lp_budget", "limited_objective", "max_compute_hours")
 
     def __post_init__(self) -> None:
         if not self.parameters:
@@ -116,7 +141,8 @@ class TuneSpec:
         object.__setattr__(self, "constraints",
                            tuple((string("constraints", m), positive(f"constraints.{m}", v)) for m, v in self.constraints))
         object.__setattr__(self, "q_lambda_min", optional(positive, "constraints.q_lambda_min", self.q_lambda_min))
-        for k in ("limit", "penalty", "tol", "recombination"):
+        choice("limited_objective", self.limited_objective, LIMITED_OBJECTIVES)
+        for k in ("limit", "penalty", "tol", "recombination", "max_compute_hours"):
             object.__setattr__(self, k, positive(k, getattr(self, k)))
         if self.recombination > 1:
             raise SpecError("must be in (0, 1]", key="recombination", value=self.recombination)
@@ -150,11 +176,16 @@ class TuneSpec:
             lo = max(lo, self.q_lambda_min)
         return lo, hi
 
+    @property
+    def population(self) -> int:
+        """Members of the differential evolution's population (scipy's: popsize × parameters, at least
+        :data:`MIN_POPULATION`)."""
+        return max(MIN_POPULATION, self.popsize * len(self.parameters))
+
     def max_evaluations(self) -> int:
-        """Most evaluations of the search and the landscape grid (scipy stops earlier at ``tol``)."""
-        n = len(self.parameters)
-        grid = self.landscape ** min(n, 2)
-        return self.popsize * n * (self.maxiter + 1) + grid + 1
+        """Most evaluations of the search, the landscape grid and the reference (scipy stops earlier at ``tol``)."""
+        grid = self.landscape ** min(len(self.parameters), 2)
+        return self.population * (self.maxiter + 1) + grid + 1
 
     def as_dict(self) -> dict[str, object]:
         """The ``[tune]`` table of the resolved spec."""
@@ -164,7 +195,9 @@ class TuneSpec:
         out |= {"objective": self.objective, "limit": self.limit, "penalty": self.penalty, "popsize": self.popsize,
                 "maxiter": self.maxiter, "tol": self.tol, "mutation": list(self.mutation),
                 "recombination": self.recombination, "polish": self.polish, "landscape": self.landscape,
-                "lp_budget": self.lp_budget}
+                "lp_budget": self.lp_budget, "max_compute_hours": self.max_compute_hours}
+        if self.limited_objective != FALSIFIED_OBJECTIVE:  # the default is filled in by the kind, for limited plants
+            out["limited_objective"] = self.limited_objective
         constraints: dict[str, float] = dict(self.constraints)
         if self.q_lambda_min is not None:
             constraints["q_lambda_min"] = self.q_lambda_min
