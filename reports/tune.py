@@ -56,7 +56,7 @@ def _axis(path: str) -> str:
 
 
 def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, reference: str, key: str,
-                  unit: str = "Hz") -> str | None:
+                  unit: str = "Hz", minimised: str = "certified") -> str | None:
     """Worst case over two tuned parameters: the landscape grid, evaluated points, optimum and reference.
 
     Parameters
@@ -73,6 +73,9 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
         Unique id prefix, see :func:`reports.figures.figure_to_svg`.
     unit : str, optional
         Unit of the worst case (colour bar).
+    minimised : str, optional
+        What the colour shows (colour bar): ``certified`` (the engine's worst case) or, for a
+        loop with limits, ``falsified`` (a lower bound).
 
     Returns
     -------
@@ -105,7 +108,7 @@ def landscape_svg(points: pd.DataFrame, x: str, y: str, objective: str, referenc
             ax.scatter(best[x], best[y], marker="*", color="#d62728", edgecolors="white", s=160, linewidths=0.8,
                        label="optimum")
         bar = fig.colorbar(mesh if mesh is not None else dots, ax=ax)
-        label_axes(bar.ax, None, f"certified worst {objective} [{unit}] (feasible points)", "bar")
+        label_axes(bar.ax, None, f"{minimised} worst {objective} [{unit}] (feasible points)", "bar")
         label_axes(ax, _axis(x), _axis(y))
         ax.set_title("Worst-case landscape")
         ax.legend(loc="best", fontsize=7)
@@ -148,19 +151,22 @@ def tune_section(b: SectionBuilder) -> Section | None:
               f"{int((origin == 'landscape').sum())} on the landscape grid; "
               f"{int((~points['stable'].astype(bool)).sum())} unstable.")
     blocks: list[Block | None] = [text_block(" ".join(tune_lead(tune))), text_block(counts)]
+    shown = "falsified" if summary.get("limited_objective") == "falsified" else "certified"
     if len(params) >= 2:
+        what = "Falsified worst case (a lower bound)" if shown == "falsified" else "Certified worst case"
         blocks.append(b.figure(landscape_svg, points, params[0], params[1], summary.get("objective", "peak"),
-                               (summary.get("reference") or {}).get("point", ""), unit=tune.unit,
-                               caption="Certified worst case of every feasible point (log colour scale); grey: "
-                                       "unstable or breaking a constraint. Star: optimum; square: the spec's tuning."))
+                               (summary.get("reference") or {}).get("point", ""), unit=tune.unit, minimised=shown,
+                               caption=f"{what} of every feasible point (log colour scale); grey: unstable or "
+                                       "breaking a constraint. Star: optimum; square: the spec's tuning."))
     cmp = tune.comparison
     if cmp is not None and not cmp.empty:
         table = tables.frame_table(_with_units(cmp, tune, b.data.manifest), "Best tuning beside the spec's own")
         blocks.append(Block("table", replace(table, source="tune_comparison.csv")))
     top = _distinct_best(points, params, _TOP_POINTS)
-    cols = [c for c in ["eval", "origin", *params, "worst", "bound", "margin", "spectral_radius"] if c in top.columns]
+    cols = [c for c in ["eval", "origin", *params, "minimised", "worst", "bound", "gap", "status", "margin",
+                        "spectral_radius"] if c in top.columns]
     units = {c: parameter_unit(c) for c in params if c in cols}
-    units |= {"worst": tune.unit, "bound": tune.unit, "margin": tune.unit, "spectral_radius": "-"}
+    units |= {"worst": tune.unit, "bound": tune.unit, "margin": tune.unit, "gap": "-", "spectral_radius": "-"}
     table = tables.frame_table(top, f"The {len(top)} best feasible tunings (distinct to the printed digits)",
                                columns=cols, units={c: u for c, u in units.items() if u})
     blocks.append(Block("table", replace(table, source="tune.csv")))

@@ -5,6 +5,9 @@ Reads the files of a ``kind = "tune"`` folder (``tune.json``, ``tune.csv``,
 optimum and its certified worst case, the spec's own tuning (the paper's) beside it,
 the margin to the limit, the search box and whether the optimum is interior or on
 which of its bounds, and how the search ended, in words (never scipy's raw message).
+For a loop with limits it says which bound the search minimised (the falsified lower
+bound or the MILP's certified upper bound, ``tune.json`` ``minimised``) and the
+certificate at the optimum: lower, upper bound, gap and status.
 Both the headline (:mod:`reports.headline`) and the tune section (:mod:`reports.tune`)
 use it, so they cannot disagree.
 """
@@ -25,7 +28,7 @@ from .robustness import as_float, fmt
 from .units import parameter_label, parameter_unit
 
 __all__ = ["BOUNDARY_RTOL", "TuneFiles", "read_tune", "search_box", "box_position", "search_outcome",
-           "tuning_text", "tune_lead", "over_limit"]
+           "tuning_text", "tune_lead", "over_limit", "minimised_text", "certificate_text"]
 
 #: A tuned value within this fraction of its search interval's width of a bound lies on that bound.
 BOUNDARY_RTOL = 1e-6
@@ -203,6 +206,32 @@ def _margin(limit: float | None, worst: Any, unit: str) -> str:
     return f"margin to the {fmt(limit)} {unit} limit {fmt(m)} {unit} ({verdict} the limit)"
 
 
+def minimised_text(summary: Mapping[str, Any]) -> str:
+    """What the search minimised, in words (``tune.json``'s ``minimised``; older folders: the certified bound)."""
+    said = str(summary.get("minimised") or "certified bound")
+    mode = summary.get("limited_objective")
+    return f"the {said} of the worst case" + (f" (tune.limited_objective = {mode!r})" if mode else "")
+
+
+def certificate_text(summary: Mapping[str, Any], unit: str) -> str:
+    """The certificate at the optimum of a loop with limits, in words ("" when there is none).
+
+    Parameters
+    ----------
+    summary : Mapping
+        ``tune.json``: its ``certificate`` (``worst`` = lower, ``bound`` = upper bound, ``gap``, ``status``).
+    unit : str
+        Unit of the objective's value.
+    """
+    cert = summary.get("certificate")
+    if not isinstance(cert, Mapping):
+        return ""
+    gap = as_float(cert.get("gap"))
+    gap_text = "—" if gap is None else f"{100 * gap:.3g} %"
+    return (f"Certified at the optimum (falsification + MILP): lower bound {fmt(cert.get('worst'))} {unit}, "
+            f"upper bound {fmt(cert.get('bound'))} {unit}, gap {gap_text}, status {cert.get('status', '—')}.")
+
+
 def tune_lead(tune: TuneFiles, where: str = "") -> list[str]:
     """The headline sentences of a tune campaign (see the module docstring).
 
@@ -226,10 +255,18 @@ def tune_lead(tune: TuneFiles, where: str = "") -> list[str]:
     if best is None:
         return [f"No evaluated point is stable and meets the constraints ({search_outcome(s.get('search', {}))})."]
     bound = as_float(best.get("bound"))
-    cert = (f"certified bound {fmt(bound)} {u}" if bound is not None and not math.isclose(
-        bound, float(best["worst"]), rel_tol=1e-4) else "exact (certified bound = value)")
-    out = [f"Optimum: {tuning_text(best, paths)}: worst {objective}{over} {fmt(best['worst'])} {u}, {cert}; "
+    if s.get("limited_objective"):
+        cert = "a lower bound" if bound is None else f"MILP upper bound {fmt(bound)} {u}"
+        found = "falsified worst"
+    else:
+        cert = (f"certified bound {fmt(bound)} {u}" if bound is not None and not math.isclose(
+            bound, float(best["worst"]), rel_tol=1e-4) else "exact (certified bound = value)")
+        found = "worst"
+    out = [f"Minimised: {minimised_text(s)}.",
+           f"Optimum: {tuning_text(best, paths)}: {found} {objective}{over} {fmt(best['worst'])} {u}, {cert}; "
            f"{_margin(limit, best['worst'], u)}."]
+    if certified := certificate_text(s, u):
+        out.append(certified)
     if ref is not None:
         text = (f"{fmt(ref['worst'])} {u}, {_margin(limit, ref['worst'], u)}" if ref.get("stable")
                 else "an unstable loop")

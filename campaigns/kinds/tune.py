@@ -55,6 +55,7 @@ from .kind import KindPlan, register_kind
 from .scenarios import (Chunk, ChunkContext, closed_loop, describe_row, input_worst_case_set, plan, run_chunk,
                         stable_hash, trace_frame, worst_case_set)
 from .sweep import SweepKind
+from .tune_costs import tune_estimate
 from .tune_limits import CERTIFICATE_PREFIX, limited_bounds, minimised, point_status
 
 __all__ = ["POINT_PREFIX", "TuneKind", "TuneProblem", "TuneResult", "TuneState", "TuneTask", "evaluate_point",
@@ -449,6 +450,9 @@ class TuneKind(SweepKind):
             evaluate([state.reference], "reference")
         if certificates:
             _certify_best(executor, state, store, done, record, total_now())
+
+    def estimate(self, spec, workers):
+        return tune_estimate(spec, workers)
 
     def finish(self, spec, plan, store):
         return _write_outputs(spec, plan.detail, store)
