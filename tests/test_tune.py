@@ -21,8 +21,10 @@ from campaigns.runner import run_campaign
 from campaigns.spec import SpecError, parse_spec, shipped_spec_path, spec_to_dict
 from campaigns.spec.sources import table3_budgets
 from campaigns.kinds.tune import TuneTask, evaluate_point, point_id
-from controllers import Integral, lfc_dobc, lfc_loop
-from worstcase import worst_peak
+from campaigns.kinds.tune_costs import evaluation_seconds
+from campaigns.sizing import check_size
+from controllers import Deadband, Integral, Saturation, lfc_dobc, lfc_limited_loop, lfc_loop
+from worstcase import certify, falsify, worst_peak
 
 KI, LAM = "controllers.Integral.K_i", "controllers.DOBC.q_lambda"
 
@@ -271,6 +273,20 @@ def _set(path: str, value):
     return edit
 
 
+def _limited(edit=None):
+    """The tiny limited tune (:func:`_limited_doc`) instead of the shipped spec, then ``edit``."""
+    def make(_raw):
+        raw = _limited_doc()
+        return edit(raw) if edit else raw
+    return make
+
+
+def _tv(edit):
+    def make(_raw):
+        return edit(tomllib.loads(shipped_spec_path("tune_tv").read_text(encoding="utf-8")))
+    return make
+
+
 def _drop(key: str):
     def edit(raw):
         raw["tune"]["parameters"].pop(key)
@@ -299,6 +315,23 @@ BAD = [
     ("all-unstable-1d", lambda r: _set(f"tune/parameters/{KI}", [1.0, 2.0])(_drop(LAM)(r)),
      f"tune.parameters.{KI}", "every probed point"),
     ("all-unstable-2d", _set(f"tune/parameters/{KI}", [1.0, 2.0]), "tune.parameters", "every probed point"),
+    ("limited-objective", _set("tune/limited_objective", "exact"), "tune.limited_objective", "must be one of"),
+    ("limited-objective-without-limits", _set("tune/limited_objective", "certified"), "tune.limited_objective",
+     "only used with [[plant.limits]]"),
+    ("limited-nadir", _limited(_set("tune/objective", "nadir")), "tune.objective", "only objective = 'peak'"),
+    ("limited-lp-budget", _limited(_set("tune/lp_budget", 10)), "tune.lp_budget", "not used with [[plant.limits]]"),
+    ("limited-set-horizon", _limited(lambda r: (r["sources"][0].__setitem__("set_horizon", 1.5), r)[1]),
+     "sources.worst.set_horizon", "must equal loop.horizon"),
+    ("max-compute-hours", _set("tune/max_compute_hours", 0.0), "tune.max_compute_hours", "must be > 0"),
+    # The size guard (issue 18): the evaluation count x the cost of one, above tune.max_compute_hours = 24 h.
+    ("huge-popsize", _set("tune/popsize", 10**13), "tune.popsize", "h of single-worker compute"),
+    ("huge-maxiter", _set("tune/maxiter", 10**13), "tune.maxiter", "h of single-worker compute"),
+    ("huge-landscape", _set("tune/landscape", 10**7), "tune.landscape", "h of single-worker compute"),
+    ("huge-lp-budget", _tv(_set("tune/lp_budget", 10**13)), "tune.lp_budget", "h of single-worker compute"),
+    ("huge-max-simulations", _limited(lambda r: (r["sources"][0].__setitem__("max_simulations", 10**9), r)[1]),
+     "sources.worst.max_simulations", "h of single-worker compute"),
+    # Every tune setting at its default or below: the loop's own size (30 001 samples) is named.
+    ("over-a-lowered-limit", _set("tune/max_compute_hours", 0.01), "loop.horizon", "max_compute_hours=0.01"),
 ]
 
 
@@ -307,6 +340,7 @@ def test_bad_input_is_one_line_naming_file_key_and_value(edit, key, what):
     raw = edit(copy.deepcopy(_raw()))
     with pytest.raises(SpecError) as info:
         spec = _spec(raw, "bad.toml")
+        check_size(spec)  # validate's and run's size guard, before the plan
         kind_handler("tune").plan(spec)
     err = info.value
     err = err if err.file else err.in_file("bad.toml")
@@ -358,3 +392,162 @@ def test_benchmark_script_writes_its_rows_and_keeps_the_others(tmp_path):
     rows = pd.read_csv(tmp_path / "benchmarks.csv")
     assert list(rows["benchmark"]) == ["search", "tune", "tune"]
     assert "6/6 stable" in rows["note"].iloc[1]
+
+
+# --------------------------------------------------------------------------- loops with limits (issue 19)
+
+# Three 0.5 s periods per channel at dt = 0.1 s (tests/test_limits_kind.py's problem): a falsification
+# of a few dozen simulations, a MILP HiGHS closes in seconds.
+LIMITS = ({"type": "deadband", "signal": "df_gov", "width": 0.3},
+          {"type": "saturation", "signal": "dP_DG", "lower": -0.05, "upper": 0.06})
+LIMITED_SOURCE = {"name": "worst", "type": "worstcase", "set": "box", "budget": "test16", "t0": 0.5, "tau": 0.5,
+                  "set_horizon": 2.0, "max_simulations": 40, "milp_time_limit": 30.0}
+
+
+def _limited_doc(objective: str = "falsified", maxiter: int = 1) -> dict:
+    """A tune of the Integral gain of a limited DOBC loop: a population of 5, ``maxiter`` generations."""
+    return {"campaign": {"name": "tune_limits", "kind": "tune", "seed": 1},
+            "plant": {"preset": "APPENDIX_A_LFC", "limits": [dict(e) for e in LIMITS]},
+            "loop": {"dt": 0.1, "horizon": 2.0},
+            "controllers": [{"name": "Integral", "type": "integral", "K_i": 0.2},
+                            {"name": "DOBC", "type": "dobc", "base": "Integral", "q_order": 3, "q_lambda": 0.01}],
+            "sources": [dict(LIMITED_SOURCE),
+                        {"name": "step", "type": "steps", "t_step": 0.5, "dP_pv": -0.066, "dP_L": 0.133}],
+            "tune": {"controller": "DOBC", "popsize": 2, "maxiter": maxiter, "limited_objective": objective,
+                     "parameters": {KI: [0.05, 0.5]}}}
+
+
+def _direct_loop(k_i: float):
+    """The limited DOBC loop at K_i, built with the controllers API (not through the spec)."""
+    return lfc_limited_loop(limits=(Deadband("df_gov", 0.3), Saturation("dP_DG", -0.05, 0.06)), base=Integral(k_i),
+                            dobc=lfc_dobc(lam=0.01), dt=0.1)
+
+
+def _direct_set():
+    from campaigns.kinds.scenarios import worst_case_set
+
+    return worst_case_set(next(s for s in _spec(_limited_doc()).sources if s.type == "worstcase"))
+
+
+@pytest.fixture(scope="module")
+def limited_ticks():
+    return _Ticks()
+
+
+@pytest.fixture(scope="module")
+def limited_run(tmp_path_factory, limited_ticks):
+    out = tmp_path_factory.mktemp("tune_limits") / "run"
+    spec = _spec(_limited_doc())
+    summary = run_campaign(spec, out, executor=InProcessExecutor(), progress=limited_ticks)
+    return spec, out, summary
+
+
+def test_limited_tune_counts_every_evaluation_and_the_certificate(limited_run, limited_ticks):
+    spec, out, summary = limited_run
+    n = len(pd.read_csv(out / "tune.csv"))
+    # scipy's population is at least 5 (popsize 2 x 1 parameter would be 2): 5 x (1 + 1) + the reference,
+    # and the optimum's certificate.
+    assert limited_ticks.counts[0][1] == 5 * 2 + 1 + 1
+    assert summary.total == summary.computed == n + 1
+    assert all(done <= total for done, total in limited_ticks.counts)
+    assert limited_ticks.counts[-1] == (n + 1, n + 1)
+
+
+def test_limited_tune_minimises_the_falsified_value_and_says_so(limited_run):
+    spec, out, _ = limited_run
+    table = pd.read_csv(out / "tune.csv")
+    assert (table["minimised"] == "falsified lower bound").all()
+    assert table["bound"].isna().all() and (table["status"] == "lower bound only").all()
+    assert (table["fitness"] == table["worst"]).all()
+    best = table[table["best"]].iloc[0]
+    assert best["worst"] == table["worst"].min()
+    # Independent recomputation: the engine's falsification at the reported K_i, on the loop built with the
+    # controllers API. Same deterministic search, so equal to float round-off of the CSV (rel 1e-9).
+    fal = falsify(_direct_loop(float(best[KI])), _direct_set(), "df", max_simulations=40, n_random_seeds=2, seed=0)
+    assert best["worst"] == pytest.approx(fal.value, rel=1e-9, abs=1e-12)
+    summary = json.loads((out / "tune.json").read_text())
+    assert summary["minimised"] == "falsified lower bound" and summary["limited_objective"] == "falsified"
+
+
+def test_limited_optimum_is_certified_once(limited_run):
+    spec, out, _ = limited_run
+    table = pd.read_csv(out / "tune.csv")
+    best = table[table["best"]].iloc[0]
+    cert = json.loads((out / "tune.json").read_text())["certificate"]
+    # The certificate brackets the falsified optimum: its simulated lower bound starts from the same
+    # falsification, its upper bound is proved (HiGHS's feasibility tolerance, 1e-6 relative, below it).
+    assert cert["worst"] >= best["worst"] * (1 - 1e-12)
+    assert cert["bound"] >= cert["worst"] * (1 - 1e-6)
+    assert cert["gap"] == pytest.approx((cert["bound"] - cert["worst"]) / cert["bound"], rel=1e-12)
+    assert cert["status"] in ("certified", "lower bound only")
+    assert best["certified_worst"] == cert["worst"] and best["certified_status"] == cert["status"]
+    assert table.loc[~table["best"], "certified_worst"].isna().all()
+    res = pd.read_csv(out / "results.csv")
+    row = res[(res["tuning"] == "best") & (res["scenario"].str.contains("worst"))].iloc[0]
+    assert row["df_max_lower"] == cert["worst"] and row["df_max_upper"] == cert["bound"]
+    assert row["minimised"] == "falsified lower bound"
+    trace = pd.read_csv(next((out / "traces").glob("tune_best_worst_*.csv")))
+    assert any(c.startswith("DOBC:active:") for c in trace.columns)  # where each limit binds
+
+
+def test_limited_report_states_what_was_minimised(limited_run):
+    from reports import render_report
+
+    spec, out, _ = limited_run
+    html = render_report(out).read_text(encoding="utf-8")
+    section = html.split('id="tune"')[1]
+    assert "Minimised: the falsified lower bound of the worst case (tune.limited_objective = &#39;falsified&#39;)" \
+        in section or "Minimised: the falsified lower bound of the worst case (tune.limited_objective = 'falsified')" \
+        in section
+    assert "Certified at the optimum (falsification + MILP)" in section
+
+
+def test_certified_objective_minimises_the_milp_bound():
+    spec = _spec(_limited_doc("certified"))
+    rec = _evaluate(spec, (0.2,))
+    assert rec["minimised"] == "certified upper bound (MILP)"
+    assert rec["fitness"] == rec["bound"] and rec["worst"] <= rec["bound"]
+    # Independent: the engine's certificate on the loop built with the controllers API. Both close to the
+    # 1 % gap on this small problem, so the two upper bounds agree within it.
+    loop, joint = _direct_loop(0.2), _direct_set()
+    direct = certify(loop, joint, "df", incumbent=falsify(loop, joint, "df", max_simulations=40, seed=0),
+                     time_limit=30.0, seed=0)
+    assert rec["status"] == "certified" and direct.gap <= 0.01
+    assert rec["bound"] == pytest.approx(direct.upper, rel=0.01)
+    assert rec["worst"] <= direct.upper * (1 + 1e-6) and direct.lower <= rec["bound"] * (1 + 1e-6)
+
+
+def test_cli_runs_a_limited_tune_and_tune_csv_says_what_it_minimised(tmp_path, capsys):
+    from campaigns.spec import to_toml
+
+    path = tmp_path / "tune_limits.toml"
+    path.write_text(to_toml(_limited_doc(maxiter=0)), encoding="utf-8")
+    assert cli.main(["validate", str(path)]) == 0
+    line = capsys.readouterr().out
+    assert "minimising the falsified lower bound" in line and "+ the optimum's certificate" in line
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    table = pd.read_csv(out / "tune.csv")
+    assert len(table) == 5 + 1 and (table["minimised"] == "falsified lower bound").all()
+    assert "Certified at the optimum" in (out / "report.html").read_text(encoding="utf-8")
+
+
+def test_size_guard_cost_of_one_limited_evaluation():
+    # Falsification: 40 simulations x 21 samples x 5e-5 s per sample; the certified objective adds the MILP's
+    # time limit (30 s): the guard's per-evaluation cost, beside the sweep's own estimate of the point.
+    fal, cert = evaluation_seconds(_spec(_limited_doc())), evaluation_seconds(_spec(_limited_doc("certified")))
+    assert cert - fal == pytest.approx(30.0, rel=1e-12)
+    assert fal >= 40 * 21 * 5e-5
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_cli_refuses_a_tune_over_its_compute_limit(tmp_path, capsys, command):
+    text = shipped_spec_path("tune").read_text(encoding="utf-8").replace("popsize = 10", "popsize = 10000000000000")
+    path = tmp_path / "huge.toml"
+    path.write_text(text, encoding="utf-8")
+    args = [command, str(path)] + (["--out", str(tmp_path / "out"), "--workers", "1"] if command == "run" else [])
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{path}: tune.popsize=10000000000000: the tune needs about" in err[0]
+    assert "evaluations x" in err[0] and "tune.max_compute_hours=24.0" in err[0]
+    assert not (tmp_path / "out").exists()
