@@ -128,7 +128,9 @@ def _with_units(cmp: pd.DataFrame, tune: TuneFiles, manifest: dict) -> pd.DataFr
             return manifest_unit(manifest, case)
         return tune.unit
 
-    return cmp.fillna("").assign(unit=[unit(r) for r in cmp.fillna("").to_dict("records")])
+    # Object columns: a value missing for one tuning (a step that never settles) prints blank, like a unit.
+    filled = cmp.astype(object).fillna("")
+    return filled.assign(unit=[unit(r) for r in filled.to_dict("records")])
 
 
 def _distinct_best(points: pd.DataFrame, params: list[str], n: int) -> pd.DataFrame:

@@ -483,7 +483,7 @@ def test_limited_optimum_is_certified_once(limited_run):
     assert best["certified_worst"] == cert["worst"] and best["certified_status"] == cert["status"]
     assert table.loc[~table["best"], "certified_worst"].isna().all()
     res = pd.read_csv(out / "results.csv")
-    row = res[(res["tuning"] == "best") & (res["scenario"].str.contains("worst"))].iloc[0]
+    row = res[(res["tuning"] == "best") & (res["case"] == "worst")].iloc[0]
     assert row["df_max_lower"] == cert["worst"] and row["df_max_upper"] == cert["bound"]
     assert row["minimised"] == "falsified lower bound"
     trace = pd.read_csv(next((out / "traces").glob("tune_best_worst_*.csv")))
@@ -528,7 +528,8 @@ def test_cli_runs_a_limited_tune_and_tune_csv_says_what_it_minimised(tmp_path, c
     out = tmp_path / "out"
     assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 0
     table = pd.read_csv(out / "tune.csv")
-    assert len(table) == 5 + 1 and (table["minimised"] == "falsified lower bound").all()
+    # No generation: the initial population of 5, whose first member is the spec's K_i = 0.2 (the reference).
+    assert len(table) == 5 and (table["minimised"] == "falsified lower bound").all()
     assert "Certified at the optimum" in (out / "report.html").read_text(encoding="utf-8")
 
 
