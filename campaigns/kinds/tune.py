@@ -17,6 +17,19 @@ in the box of ranges is scipy's :func:`~scipy.optimize.differential_evolution`:
   generation's evaluations run in parallel;
 * ``polish`` off by default (or scipy's bounded L-BFGS-B, its evaluations stored alike).
 
+On a plant with ``[[plant.limits]]`` the loop is not linear and each inner maximum is
+bracketed instead (:mod:`campaigns.kinds.tune_limits`): W(θ) is the falsified worst case
+(``[tune] limited_objective = "falsified"``, the default: a lower bound, fast) or the MILP's
+certified upper bound (``"certified"``: slow); the optimum is then certified once (falsify +
+MILP, with trajectories: chunk ``cert-…``), and ``tune.csv`` (``minimised``,
+``certified_worst``/``_bound``/``_gap``/``_status`` on the best row), ``results.csv`` and
+``tune.json`` (``minimised``, ``certificate``) say which bound was minimised and what the
+certificate at the optimum is. Table 3's rows of ``tune_comparison.csv`` are the linear
+engine's and are left out there.
+
+The size guard (:mod:`campaigns.kinds.tune_costs`) refuses, in ``validate`` and ``run``, a
+tune whose most evaluations × the cost of one exceed ``[tune] max_compute_hours``.
+
 Unstable or constraint-breaking points are rows with ``stable = False`` (or
 ``feasible = False``) and a finite penalty for the optimiser (:class:`~campaigns.spec.tune_spec.TuneSpec`
 ``penalty``), never NaN. Every evaluated point is one chunk of the run store, keyed by the

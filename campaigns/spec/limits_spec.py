@@ -124,7 +124,8 @@ LIMITS_SUMMARY = (
     "falsified lower bound, MILP upper bound, gap and status `certified` or `lower bound only` "
     "(`campaigns.kinds.limits`), set by its keys " + ", ".join(f"`{k}`" for k in SEARCH_KEYS) + "; its set must "
     "end at `loop.horizon`, and only `objective = \"peak\"` is bounded. Step and noise rows are simulated with "
-    "the limits. Kinds `stress` and `tune` take no limits.")
+    "the limits. Kind `stress` takes no limits; `tune` minimises the falsified or the certified bound "
+    "(`[tune] limited_objective`) and certifies its optimum once.")
 """The ``[[plant.limits]]`` section's text of ``docs/spec-reference.md``."""
 
 

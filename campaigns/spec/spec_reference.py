@@ -86,7 +86,7 @@ def _class_rows(cls: type, skip: tuple[str, ...] = ()) -> list[tuple[str, str, s
 
 
 def _limits_section() -> list[str]:
-    lines = ["## `[[plant.limits]]` (sweep)", "", _cell(LIMITS_SUMMARY), ""]
+    lines = ["## `[[plant.limits]]` (sweep, tune)", "", _cell(LIMITS_SUMMARY), ""]
     for kind, cls in LIMIT_TYPES.items():
         rows = [("type", "required", f"`\"{kind}\"`.")]
         for key, default, meaning in _class_rows(cls):
