@@ -534,11 +534,18 @@ def test_cli_runs_a_limited_tune_and_tune_csv_says_what_it_minimised(tmp_path, c
 
 
 def test_size_guard_cost_of_one_limited_evaluation():
-    # Falsification: 40 simulations x 21 samples x 5e-5 s per sample; the certified objective adds the MILP's
-    # time limit (30 s): the guard's per-evaluation cost, beside the sweep's own estimate of the point.
-    fal, cert = evaluation_seconds(_spec(_limited_doc())), evaluation_seconds(_spec(_limited_doc("certified")))
-    assert cert - fal == pytest.approx(30.0, rel=1e-12)
-    assert fal >= 40 * 21 * 5e-5
+    from campaigns.kinds.costs import sweep_estimate
+    from campaigns.kinds.tune_costs import FALSIFY_SECONDS_PER_SAMPLE, FALSIFY_SECONDS_PER_SIMULATION
+
+    # One evaluation = the tuned design's share of the sweep estimate (1 of 2 controllers) + 40 falsification
+    # steps over 21 samples, per grid loop; the certified objective adds the MILP's time limit (30 s).
+    doc = _limited_doc()
+    doc["grid"] = {"loop": {"delay": [0.0, 0.1]}}
+    spec = _spec(doc)
+    step = FALSIFY_SECONDS_PER_SIMULATION + 21 * FALSIFY_SECONDS_PER_SAMPLE
+    expected = sweep_estimate(spec, 1).seconds / 2 + 2 * 40 * step
+    assert evaluation_seconds(spec) == pytest.approx(expected, rel=1e-12)
+    assert evaluation_seconds(spec, certify=True) - evaluation_seconds(spec) == pytest.approx(2 * 30.0, rel=1e-12)
 
 
 @pytest.mark.parametrize("command", ["validate", "run"])

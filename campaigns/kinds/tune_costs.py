@@ -8,8 +8,8 @@ evaluation costs what one grid point of the tuned design costs as a sweep
 
 * a linear worst case over a set with ramp or total-variation limits solves up to
   ``lp_budget`` LPs (:data:`LP_SECONDS_PER_PERIOD` each, per period of one channel);
-* a loop with limits is falsified (``max_simulations`` simulations,
-  :data:`FALSIFY_SECONDS_PER_SAMPLE` per time sample each) and, for the certified objective
+* a loop with limits is falsified (``max_simulations`` steps of
+  :data:`FALSIFY_SECONDS_PER_SIMULATION` + :data:`FALSIFY_SECONDS_PER_SAMPLE` per time sample) and, for the certified objective
   and the optimum's certificate, bounded by a MILP of at most ``milp_time_limit`` [s].
 
 The product is an upper bound of the single-worker compute (the search may stop early at
@@ -27,15 +27,18 @@ from ..spec.tune_spec import CERTIFIED_OBJECTIVE, MIN_POPULATION, TuneSpec
 from ..spec.values import SpecError
 from .costs import BYTES_PER_ROW, SizeEstimate, sweep_estimate
 
-__all__ = ["FALSIFY_SECONDS_PER_SAMPLE", "LP_SECONDS_PER_PERIOD", "LP_SETS", "POPULATION_BYTES_PER_VALUE",
+__all__ = ["FALSIFY_SECONDS_PER_SAMPLE", "FALSIFY_SECONDS_PER_SIMULATION", "LP_SECONDS_PER_PERIOD", "LP_SETS", "POPULATION_BYTES_PER_VALUE",
            "evaluation_seconds", "tune_estimate"]
 
 LP_SECONDS_PER_PERIOD = 1e-3
 """One LP of a linear worst-case search, per period of one channel [s] (measured 0.4 s per LP at
 190 periods x 2 channels and 30 001 samples, ``tune_tv``'s set, with other jobs on the 2 cores)."""
-FALSIFY_SECONDS_PER_SAMPLE = 5e-5
-"""One falsification step (a limited simulation and its LP), per time sample [s] (measured 0.044–0.050 s
-per step at 1 001 samples and 190 periods x 2 channels, ``table3_limits``'s DOBC loop, other jobs running)."""
+FALSIFY_SECONDS_PER_SIMULATION = 0.02
+"""One falsification step (a limited simulation and its trust-region LP), independent of its size [s]
+(measured 0.024 s per step at 21 samples and 3 periods x 2 channels, tests/test_tune.py's loop)."""
+FALSIFY_SECONDS_PER_SAMPLE = 2.5e-5
+"""One falsification step, per time sample [s] (measured 0.044–0.050 s per step at 1 001 samples and
+190 periods x 2 channels, ``table3_limits``'s DOBC loop; both with other jobs on the 2 cores)."""
 POPULATION_BYTES_PER_VALUE = 32
 """scipy's differential evolution, per member and parameter: population, trial and scaled copies [B]."""
 LP_SETS = ("ramp", "tv")
@@ -55,7 +58,8 @@ def _samples(spec) -> float:
 def _search_seconds(spec, s, certify: bool) -> float:
     """Cost of one worst case of ``s`` beyond the sweep estimate's (module docstring) [s]."""
     if spec.plant.limits:
-        return s.max_simulations * _samples(spec) * FALSIFY_SECONDS_PER_SAMPLE + (s.milp_time_limit if certify else 0.0)
+        step = FALSIFY_SECONDS_PER_SIMULATION + _samples(spec) * FALSIFY_SECONDS_PER_SAMPLE
+        return s.max_simulations * step + (s.milp_time_limit if certify else 0.0)
     if s.set not in LP_SETS:
         return 0.0
     channels = 2 if isinstance(s, WorstCaseSource) else 1  # PV and load, or the one loop input
