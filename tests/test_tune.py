@@ -490,6 +490,19 @@ def test_limited_optimum_is_certified_once(limited_run):
     assert any(c.startswith("DOBC:active:") for c in trace.columns)  # where each limit binds
 
 
+def test_limited_resume_reads_the_points_and_the_certificate(limited_run, tmp_path):
+    import shutil
+
+    spec, out, _ = limited_run
+    copy_dir = tmp_path / "copy"
+    shutil.copytree(out, copy_dir)
+    (copy_dir / "tune.csv").unlink()
+    # Nothing recomputed, the certificate included: the deterministic falsification replays the same search.
+    summary = run_campaign(spec, copy_dir, executor=InProcessExecutor(), resume=True)
+    assert summary.computed == 0
+    assert (copy_dir / "tune.csv").read_bytes() == (out / "tune.csv").read_bytes()
+
+
 def test_limited_report_states_what_was_minimised(limited_run):
     from reports import render_report
 
