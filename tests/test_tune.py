@@ -503,6 +503,22 @@ def test_limited_resume_reads_the_points_and_the_certificate(limited_run, tmp_pa
     assert (copy_dir / "tune.csv").read_bytes() == (out / "tune.csv").read_bytes()
 
 
+def test_limited_worker_processes_give_the_same_search(limited_run, tmp_path):
+    spec, out, _ = limited_run
+    with ProcessExecutor(2) as ex:
+        run_campaign(spec, tmp_path / "par", executor=ex)
+    assert (tmp_path / "par" / "tune.csv").read_bytes() == (out / "tune.csv").read_bytes()
+
+
+@pytest.mark.parametrize("objective", ["falsified", "certified"])
+def test_limited_spec_round_trips_with_its_objective_filled_in(objective):
+    spec = _spec(_limited_doc(objective))
+    doc = spec_to_dict(spec)
+    assert doc["tune"]["limited_objective"] == objective  # `show` prints the default too
+    assert parse_spec(doc, "again") == spec
+    assert "limited_objective" not in spec_to_dict(_spec(_raw()))["tune"]  # a linear tune has none
+
+
 def test_limited_report_states_what_was_minimised(limited_run):
     from reports import render_report
 
