@@ -228,8 +228,11 @@ def certificate_text(summary: Mapping[str, Any], unit: str) -> str:
         return ""
     gap = as_float(cert.get("gap"))
     gap_text = "—" if gap is None else f"{100 * gap:.3g} %"
+    # The margin that holds whatever the search missed is the one to the proved bound.
+    margin = _margin(as_float(summary.get("limit")), cert.get("bound"), unit)
     return (f"Certified at the optimum (falsification + MILP): lower bound {fmt(cert.get('worst'))} {unit}, "
-            f"upper bound {fmt(cert.get('bound'))} {unit}, gap {gap_text}, status {cert.get('status', '—')}.")
+            f"upper bound {fmt(cert.get('bound'))} {unit}, gap {gap_text}, status {cert.get('status', '—')}"
+            + (f"; at the upper bound, {margin}." if margin else "."))
 
 
 def tune_lead(tune: TuneFiles, where: str = "") -> list[str]:
@@ -257,7 +260,7 @@ def tune_lead(tune: TuneFiles, where: str = "") -> list[str]:
     bound = as_float(best.get("bound"))
     if s.get("limited_objective"):
         cert = "a lower bound" if bound is None else f"MILP upper bound {fmt(bound)} {u}"
-        found = "falsified worst"
+        found = "falsified worst" if s["limited_objective"] == "falsified" else "simulated worst"
     else:
         cert = (f"certified bound {fmt(bound)} {u}" if bound is not None and not math.isclose(
             bound, float(best["worst"]), rel_tol=1e-4) else "exact (certified bound = value)")

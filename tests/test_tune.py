@@ -507,7 +507,12 @@ def test_limited_worker_processes_give_the_same_search(limited_run, tmp_path):
     spec, out, _ = limited_run
     with ProcessExecutor(2) as ex:
         run_campaign(spec, tmp_path / "par", executor=ex)
-    assert (tmp_path / "par" / "tune.csv").read_bytes() == (out / "tune.csv").read_bytes()
+    par, seq = pd.read_csv(tmp_path / "par" / "tune.csv"), pd.read_csv(out / "tune.csv")
+    # The search is the deterministic falsification's: bit for bit. The certificate at the optimum is a MILP
+    # that may stop at its time limit, where its bound depends on the machine's load (tests/test_limits_kind.py).
+    cert = [c for c in seq.columns if c.startswith("certified_")]
+    pd.testing.assert_frame_equal(par.drop(columns=cert), seq.drop(columns=cert), check_exact=True)
+    assert par["best"].equals(seq["best"])
 
 
 @pytest.mark.parametrize("objective", ["falsified", "certified"])
@@ -528,7 +533,13 @@ def test_limited_report_states_what_was_minimised(limited_run):
     assert "Minimised: the falsified lower bound of the worst case (tune.limited_objective = &#39;falsified&#39;)" \
         in section or "Minimised: the falsified lower bound of the worst case (tune.limited_objective = 'falsified')" \
         in section
-    assert "Certified at the optimum (falsification + MILP)" in section
+    from reports.robustness import fmt
+
+    cert = json.loads((out / "tune.json").read_text())["certificate"]
+    assert (f"Certified at the optimum (falsification + MILP): lower bound {fmt(cert['worst'])} Hz, upper bound "
+            f"{fmt(cert['bound'])} Hz") in section
+    # The margin that holds whatever the search missed: to the proved upper bound.
+    assert f"at the upper bound, margin to the 0.5 Hz limit {fmt(0.5 - cert['bound'])} Hz" in section
 
 
 def test_certified_objective_minimises_the_milp_bound():
