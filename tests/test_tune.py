@@ -599,3 +599,25 @@ def test_cli_refuses_a_tune_over_its_compute_limit(tmp_path, capsys, command):
     assert len(err) == 1 and f"{path}: tune.popsize=10000000000000: the tune needs about" in err[0]
     assert "evaluations x" in err[0] and "tune.max_compute_hours=24.0" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("n", "popsize"), [(1, 2), (2, 2), (2, 3)])
+def test_max_evaluations_is_scipys_count(n, popsize):
+    # Independent: scipy's own count for the same settings. Its population is at least 5 (popsize 2 x 1
+    # parameter draws 5, not 2: the total used to fall short and the progress bar ran past it).
+    from scipy.optimize import differential_evolution
+
+    from campaigns.spec.tune_spec import TuneSpec
+
+    res = differential_evolution(lambda x: float(np.sum(x ** 2)) + 1.0, [(0.0, 1.0)] * n, popsize=popsize,
+                                 maxiter=3, tol=1e-300, polish=False, rng=0, updating="deferred",
+                                 init="latinhypercube")
+    tune = TuneSpec(parameters=tuple((f"plant.p{i}", (0.0, 1.0)) for i in range(n)), popsize=popsize, maxiter=3)
+    assert res.nit == 3 and tune.max_evaluations() == res.nfev + 1  # + the reference point
+
+
+def test_limited_trajectories_come_with_the_certificate():
+    problem = kind_handler("tune").problem(_spec(_limited_doc()))
+    with pytest.raises(ValueError, match="needs certify=True"):
+        TuneTask(point_id((0.2,)), (0.2,), problem, traces=True)
+    assert TuneTask(point_id((0.2,)), (0.2,), problem, traces=True, certify=True).certifies
