@@ -1,24 +1,33 @@
-"""A lower bound on the worst peak of a loop with limits: falsification by sequential LP.
+"""A lower bound on the worst peak-type objective of a loop with limits: falsification by sequential LP.
 
-The search starts from the exact linear worst case of the loop's linear part
-(:func:`worstcase.worst_peak`) and from ``n_random_seeds`` further points: vertices of the set
-that maximise a random linear objective drawn from ``numpy.random.default_rng(seed)``. From the
-best start it improves by sequential linear programming. Each step is
+The objective is one of the registry's peak-type objectives (:mod:`worstcase.objectives`):
+``"peak"`` (max |y|), ``"nadir"`` (the depth −min y) or ``"rocof"`` (max |Δy|/dt), always in
+the *maximised* sense. The search starts from the exact linear worst case of the loop's linear
+part (:func:`worstcase.worst_case`) and from ``n_random_seeds`` further points: vertices of the
+set that maximise a random linear objective drawn from ``numpy.random.default_rng(seed)``. From
+the best start it improves by sequential linear programming. Each step is
 
 1. one simulation of the limited loop (:func:`controllers.simulate_limited`), which fixes the
    active piece of every element at every sample and the peak sample k* with its sign;
-2. the gradient of the output at k* on those pieces, by one adjoint pass
-   (:func:`controllers.limited.sample_gradient`), summed per period;
+2. the gradient of the objective at k* on those pieces, by one adjoint pass
+   (:func:`controllers.limited.sample_gradient`; two for RoCoF), summed per period;
 3. one LP over the set's own inequality form (:meth:`JointSet.inequality_form`) with a box
-   trust region about the current point, solved by HiGHS.
+   trust region about the current point, solved by HiGHS. The LP is built once; a step
+   changes only its cost and its column bounds, and the dual simplex restarts from the last
+   basis.
 
-A step that raises the simulated peak is taken and doubles the trust region; one that does
-not halves it. When the LP sees no ascent, or the trust region falls below ``trust_min``, the
-search linearises the next of the trajectory's ``peak_candidates`` largest peaks instead (a
-later peak of a growing oscillation may be raised where the largest cannot). The LP's points
-satisfy the set's constraints, so every iterate lies in the set (checked with
-:meth:`JointSet.contains`). Deterministic for a seed. The result is a lower bound: the
-simulated peak of a point of the set, never a worst case.
+A step that raises the simulated objective is taken; when the model predicted it well (ratio
+≥ :data:`TRUST_GOOD_RATIO`) the trust region doubles. A step that does not is rejected and the
+trust region shrinks to the maximiser of the quadratic through the current value, the
+predicted slope and the simulated value (the classical backtracking interpolation), kept
+within [1/:data:`TRUST_SHRINK_MAX`, 1/:data:`TRUST_SHRINK`] of it: a step that lost much is
+cut hard, without a simulation per halving. When the LP sees no ascent, or the trust region
+falls below ``trust_min``, the search linearises the next of the trajectory's
+``peak_candidates`` largest peaks instead (a later peak of a growing oscillation may be raised
+where the largest cannot); when none is left it stops. The LP's points satisfy the set's
+constraints, so every iterate lies in the set (checked with :meth:`JointSet.contains`).
+Deterministic for a seed. The result is a lower bound: the simulated objective of a point of
+the set, never a worst case.
 """
 
 from __future__ import annotations
@@ -26,42 +35,62 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import highspy
 import numpy as np
-from scipy.optimize import linprog
 
 from controllers import LimitedLoop, LimitedResponse, simulate_limited
 from controllers.limited import sample_gradient
 
-from .linear import SolverError
-from .peak import worst_peak
+from .linear import HIGHS_OPTIONS, HIGHS_THREADS, SolverError
+from .objectives import Objective, objective, peak_type_names
+from .peak import worst_case
 from .response import to_inputs
-from .sets import JointSet
+from .sets import InequalityForm, JointSet
 
-__all__ = ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "PEAK_CANDIDATES", "SetExitError",
-           "complete_auxiliaries"]
+__all__ = ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "TRUST_SHRINK_MAX",
+           "TRUST_GOOD_RATIO", "PEAK_CANDIDATES", "N_RANDOM_SEEDS", "SetExitError", "ObjectiveNotSupportedError",
+           "complete_auxiliaries", "falsified_objective"]
 
 TRUST_MIN = 1e-3
 """Smallest trust region, as a fraction of each coordinate's box width; below it the search moves on."""
 TRUST_GROWTH, TRUST_SHRINK = 2.0, 2.0
-"""Trust-region factors after a step that raises the peak (×2, at most 1) and one that does not (÷2)."""
+"""Trust-region factor after a well-predicted ascent (×2, at most 1), and the least cut after a
+rejected step (÷2 at least)."""
+TRUST_SHRINK_MAX = 10.0
+"""The largest cut of the trust region after one rejected step (÷10 at most): the quadratic
+interpolation is a model too, and a far-off step says little about the slope near the point."""
+TRUST_GOOD_RATIO = 0.5
+"""Simulated / predicted ascent at or above which an accepted step grows the trust region."""
 PEAK_CANDIDATES = 2
-"""Local maxima of |y| (largest first, one period apart) whose linearisation the search tries in turn."""
+"""Local maxima of the objective's series (largest first, one period apart) whose linearisation
+the search tries in turn."""
+PATIENCE = 10
+"""Simulations without a new best after which the search stops."""
+N_RANDOM_SEEDS = 2
+"""Default random start vertices besides the linear worst case. The limits move the worst case
+away from the linear one (on the paper's Integral loop a random vertex starts higher), so a
+few cheap vertices hedge the start; each costs one simulation and one LP."""
 
 
 class SetExitError(RuntimeError):
     """An iterate left the uncertainty set (an LP solver tolerance beyond the set's own)."""
 
 
+class ObjectiveNotSupportedError(ValueError):
+    """An objective the falsifier cannot maximise (an energy objective, or no peak-type one)."""
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Falsification:
-    """A lower bound on the worst peak of a limited loop over a set.
+    """A lower bound on the worst objective of a limited loop over a set.
 
     Attributes
     ----------
     value : float
-        Simulated peak |output| of ``x`` [output unit]: a lower bound on the worst case.
+        Simulated objective of ``x`` in the maximised sense [output unit; RoCoF: output unit/s]:
+        peak |y|, nadir depth −min y, or max |Δy|/dt. A lower bound on the worst case.
     t_peak : float
-        Time of the peak [s].
+        Time of the objective's sample [s] (RoCoF: the end of the steepest sample step).
     x : tuple of numpy.ndarray
         The per-channel deviations [p.u.] (a point of the set).
     inputs : dict
@@ -75,7 +104,9 @@ class Falsification:
     history : tuple of float
         The best value after each simulation.
     seed_values : dict[str, float]
-        The peak of each start point (``"linear"``, ``"random0"``...).
+        The value of each start point (``"linear"``, ``"random0"``...).
+    objective : str
+        The registry name of the objective (``"peak"``, ``"nadir"``, ``"rocof"``).
     status : str
         ``"lower bound only"``.
     """
@@ -89,102 +120,201 @@ class Falsification:
     solve_time: float
     history: tuple[float, ...]
     seed_values: dict[str, float]
+    objective: str = "peak"
     status: str = "lower bound only"
+
+
+def falsified_objective(name: str) -> Objective:
+    """The registered peak-type objective ``name``, or :class:`ObjectiveNotSupportedError` in one line."""
+    obj = objective(name)
+    if not obj.exact:
+        raise ObjectiveNotSupportedError(f"falsify: objective={name!r} is an energy objective (a lower bound "
+                                         f"already); falsify maximises one of {list(peak_type_names())}")
+    if obj.name not in peak_type_names():
+        raise ObjectiveNotSupportedError(f"falsify: objective={name!r} is not a peak-type objective; "
+                                         f"choose one of {list(peak_type_names())}")
+    return obj
+
+
+def _series(obj: Objective, y: np.ndarray, dt: float) -> np.ndarray:
+    """The quantity whose largest signed sample is maximised: y, or Δy/dt for a derivative objective."""
+    return np.diff(y) / dt if obj.derivative else y
+
+
+def _best_sample(obj: Objective, s: np.ndarray) -> tuple[float, int, float]:
+    """(value, sample, sign) of max over samples and the objective's signs of sign·s."""
+    best = (-np.inf, 0, 1.0)
+    for sign in obj.signs:
+        k = int(np.argmax(sign * s))
+        if sign * s[k] > best[0]:
+            best = (float(sign * s[k]), k, sign)
+    return best
+
+
+class _SetLP:
+    """``max c·z`` over ``G z <= h``, ``lo <= z <= hi`` in one HiGHS model, built once: a step
+    changes only the cost and the column bounds (the trust region), and the dual simplex
+    restarts from the last basis."""
+
+    __slots__ = ("_h", "_cols", "form")
+
+    def __init__(self, form: InequalityForm) -> None:
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", HIGHS_THREADS)
+        for key, value in HIGHS_OPTIONS.items():  # tighter than the set's membership test (1e-9)
+            h.setOptionValue(key, value)
+        G = form.G.tocsc()
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = form.n_z, G.shape[0]
+        lp.col_cost_, lp.col_lower_, lp.col_upper_ = np.zeros(form.n_z), form.lo, form.hi
+        lp.row_lower_, lp.row_upper_ = np.full(G.shape[0], -highspy.kHighsInf), form.h
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = G.indptr, G.indices, G.data
+        lp.sense_ = highspy.ObjSense.kMaximize
+        h.passModel(lp)
+        self._h, self.form = h, form
+        self._cols = np.arange(form.n_z, dtype=np.int32)
+
+    def solve(self, cost: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The maximiser, clipped to the set's boxes (HiGHS may overshoot a bound by its tolerance)."""
+        h, n = self._h, self._cols.size
+        h.changeColsCost(n, self._cols, np.asarray(cost, float))
+        h.changeColsBounds(n, self._cols, np.asarray(lo, float), np.asarray(hi, float))
+        h.run()
+        status = h.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:
+            raise SolverError(f"falsify: LP status={h.modelStatusToString(status)!r}")
+        return np.clip(np.array(h.getSolution().col_value), self.form.lo, self.form.hi)
+
+
+def complete_auxiliaries(form: InequalityForm, x: np.ndarray) -> np.ndarray:
+    """A point ``x`` of the set with feasible values of the set's auxiliaries (total variation), by one LP."""
+    return _with_auxiliaries(_SetLP(form) if form.n_z > form.n_x else None, form, x)
+
+
+def _with_auxiliaries(lp: _SetLP | None, form: InequalityForm, x: np.ndarray) -> np.ndarray:
+    if form.n_z == form.n_x:
+        return np.asarray(x, float)
+    return lp.solve(np.zeros(form.n_z), np.concatenate([x, form.lo[form.n_x:]]), np.concatenate([x, form.hi[form.n_x:]]))
 
 
 @dataclass(slots=True)
 class _Search:
-    """The bookkeeping of one search: the loop, the set, the evaluations so far."""
+    """The bookkeeping of one search: the loop, the set, the objective, the evaluations so far."""
 
     loop: LimitedLoop
     joint: JointSet
     output: str
-    k0: int
+    obj: Objective
+    lp: _SetLP
+    n_seeds: int = 0
     sims: int = 0
     history: list = field(default_factory=list)
-    best: tuple | None = None  # (value, z, response, k, sign)
+    best: tuple | None = None  # (value, z, response, k)
 
-    def evaluate(self, z: np.ndarray) -> tuple[float, LimitedResponse, int, float]:
+    def evaluate(self, z: np.ndarray) -> tuple[float, LimitedResponse]:
         x = z[: self.joint.size]
         if not self.joint.contains(x):
             raise SetExitError(f"falsify: iterate {self.sims} leaves the set")
         r = simulate_limited(self.loop, to_inputs(self.joint, x), self.joint.grid.horizon, (self.output,))
-        y = r[self.output][0]
-        k = self.k0 + int(np.argmax(np.abs(y[self.k0:])))
-        value, sign = float(abs(y[k])), (1.0 if y[k] >= 0 else -1.0)
+        value, k, _ = _best_sample(self.obj, _series(self.obj, r[self.output][0], self.loop.dt))
         self.sims += 1
         if self.best is None or value > self.best[0]:
-            self.best = (value, z, r, k, sign)
+            self.best = (value, z, r, k)
         self.history.append(self.best[0])
-        return value, r, k, sign
+        return value, r
 
+    def stale(self, patience: int | None) -> bool:
+        """Whether the last ``patience`` simulations (after the seeds) found no new best."""
+        h = self.history
+        return patience is not None and len(h) > patience + self.n_seeds and h[-1] == h[-1 - patience]
 
-def _peak_candidates(y: np.ndarray, k0: int, count: int, spacing: int) -> list[tuple[int, float]]:
-    """The ``count`` largest local maxima of |y| from sample k0 on, at least ``spacing`` samples apart,
-    largest first, with their signs."""
-    a = np.abs(y)
-    ks = [k for k in range(k0, a.size) if a[k] >= a[k - 1] and (k + 1 == a.size or a[k] >= a[k + 1])]
-    out: list[int] = []
-    for k in sorted(ks, key=lambda k: -a[k]):
-        if all(abs(k - j) >= spacing for j in out):
-            out.append(k)
-        if len(out) == count:
-            break
-    return [(k, 1.0 if y[k] >= 0 else -1.0) for k in out]
+    def candidates(self, r: LimitedResponse, count: int) -> list[tuple[int, float]]:
+        """The ``count`` largest local maxima of the objective's series, one period apart, largest
+        first, with their signs."""
+        s = _series(self.obj, r[self.output][0], self.loop.dt)
+        spacing = round(self.joint.grid.tau / self.loop.dt)
+        picks: list[tuple[float, int, float]] = []
+        for sign in self.obj.signs:
+            a = sign * s
+            inner = (a[1:-1] >= a[:-2]) & (a[1:-1] >= a[2:])
+            ks = np.concatenate([[0] if a.size > 1 and a[0] >= a[1] else [], np.flatnonzero(inner) + 1, [a.size - 1]])
+            picks += [(float(a[k]), int(k), sign) for k in ks.astype(int) if a[k] > 0]
+        out: list[tuple[int, float]] = []
+        for _, k, sign in sorted(picks, key=lambda p: (-p[0], p[1])):
+            if all(abs(k - j) >= spacing for j, _ in out):
+                out.append((k, sign))
+            if len(out) == count:
+                break
+        return out
 
-
-def _period_gradient(search: _Search, r: LimitedResponse, k: int, sign: float, n_z: int) -> np.ndarray:
-    """sign·∂ y[k]/∂ z, the per-sample gradient summed over each period (zeros for auxiliaries)."""
-    grid = search.joint.grid
-    q = round(grid.tau / search.loop.dt)
-    lead = round(grid.t0 / grid.tau) * q
-    g = sample_gradient(search.loop, r, search.output, k, first=lead)
-    n_p = grid.n_periods
-    idx = np.minimum((np.arange(g.shape[1]) - lead) // q, n_p - 1)
-    out = np.zeros(n_z)
-    for c, name in enumerate(search.joint.names):
-        row = g[search.loop.inputs.index(name)]
+    def gradient(self, r: LimitedResponse, k: int, sign: float) -> np.ndarray:
+        """sign·∂ s[k]/∂ z (s the objective's series), per-sample gradients summed over each period
+        (zeros for the auxiliaries)."""
+        if self.obj.derivative:
+            g = (self._sample_gradient(r, k + 1) - self._sample_gradient(r, k)) / self.loop.dt
+        else:
+            g = self._sample_gradient(r, k)
+        grid = self.joint.grid
+        q = round(grid.tau / self.loop.dt)
+        lead = round(grid.t0 / grid.tau) * q
+        n_p = grid.n_periods
+        idx = np.minimum((np.arange(g.shape[1]) - lead) // q, n_p - 1)
         keep = idx >= 0
-        out[c * n_p:(c + 1) * n_p] = np.bincount(idx[keep], weights=row[keep], minlength=n_p)
-    return sign * out
+        out = np.zeros(self.lp.form.n_z)
+        for c, name in enumerate(self.joint.names):
+            row = g[self.loop.inputs.index(name)]
+            out[c * n_p:(c + 1) * n_p] = np.bincount(idx[keep], weights=row[keep], minlength=n_p)
+        return sign * out
+
+    def _sample_gradient(self, r: LimitedResponse, k: int) -> np.ndarray:
+        grid = self.joint.grid
+        lead = round(grid.t0 / grid.tau) * round(grid.tau / self.loop.dt)
+        return sample_gradient(self.loop, r, self.output, k, first=lead)
 
 
-_LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-"""HiGHS tolerances tighter than the set's membership test (1e-9), so that LP points lie in the set."""
-
-
-def _lp(form, cost: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """argmax cost·z over G z <= h, lo <= z <= hi (HiGHS dual simplex)."""
-    res = linprog(-cost, A_ub=form.G if form.G.shape[0] else None, b_ub=form.h if form.G.shape[0] else None,
-                  bounds=np.column_stack([lo, hi]), method="highs-ds", options=_LP_OPTIONS)
-    if res.status != 0:
-        raise SolverError(f"falsify: LP status={res.status} ({res.message})")
-    return np.clip(res.x, form.lo, form.hi)
-
-
-def complete_auxiliaries(form, x: np.ndarray) -> np.ndarray:
-    """A point ``x`` of the set with feasible values of the set's auxiliaries (total variation), by one LP."""
-    if form.n_z == form.n_x:
-        return np.asarray(x, float)
-    return _lp(form, np.zeros(form.n_z), np.concatenate([x, form.lo[form.n_x:]]),
-               np.concatenate([x, form.hi[form.n_x:]]))
-
-
-def _seeds(loop: LimitedLoop, joint: JointSet, form, output: str, n_random: int, seed: int) -> dict[str, np.ndarray]:
+def _seeds(search: _Search, n_random: int, seed: int) -> dict[str, np.ndarray]:
     """Start points: the linear worst case, then vertices of random linear objectives."""
-    wc = worst_peak(loop.linear, joint, output)
-    seeds = {"linear": complete_auxiliaries(form, joint.stack(wc.x))}
+    form, joint = search.lp.form, search.joint
+    wc = worst_case(search.loop.linear, joint, search.obj.name, search.output)
+    seeds = {"linear": _with_auxiliaries(search.lp, form, joint.stack(wc.x))}
     rng = np.random.default_rng(seed)
     for i in range(n_random):
         c = np.concatenate([rng.standard_normal(form.n_x), np.zeros(form.n_z - form.n_x)])
-        seeds[f"random{i}"] = _lp(form, c, form.lo, form.hi)
+        seeds[f"random{i}"] = search.lp.solve(c, form.lo, form.hi)
     return seeds
 
 
-def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simulations: int = 400,
-            n_random_seeds: int = 2, seed: int = 0, trust: float = 1.0, trust_min: float = TRUST_MIN,
-            peak_candidates: int = PEAK_CANDIDATES) -> Falsification:
-    """A lower bound on the worst peak |output| of a limited loop over ``joint`` (module docstring).
+def _shrink(predicted: float, actual: float) -> float:
+    """Factor of the trust region after a rejected step: the maximiser α* = P / (2 (P − A)) of the
+    quadratic with slope P (predicted ascent) and value A (simulated change) at the full step,
+    within [1/TRUST_SHRINK_MAX, 1/TRUST_SHRINK]."""
+    alpha = predicted / (2.0 * (predicted - actual))
+    return min(1.0 / TRUST_SHRINK, max(1.0 / TRUST_SHRINK_MAX, alpha))
+
+
+def _check(loop: LimitedLoop, output: str, max_simulations, n_random_seeds, trust, trust_min, peak_candidates,
+           patience) -> None:
+    if patience is not None and not (isinstance(patience, int) and patience >= 1):
+        raise ValueError(f"falsify: patience={patience!r} must be None or an int >= 1")
+    if not (isinstance(n_random_seeds, int) and n_random_seeds >= 0):
+        raise ValueError(f"falsify: n_random_seeds={n_random_seeds!r} must be an int >= 0")
+    if not (isinstance(max_simulations, int) and max_simulations >= 1 + n_random_seeds):
+        raise ValueError(f"falsify: max_simulations={max_simulations!r} must be an int >= 1 + n_random_seeds")
+    if not 0 < trust <= 1 or not 0 < trust_min <= trust:
+        raise ValueError(f"falsify: trust={trust!r}, trust_min={trust_min!r} must satisfy 0 < trust_min <= trust <= 1")
+    if output not in loop.outputs:
+        raise ValueError(f"falsify: output={output!r} not in loop outputs {list(loop.outputs)}")
+    if not (isinstance(peak_candidates, int) and peak_candidates >= 1):
+        raise ValueError(f"falsify: peak_candidates={peak_candidates!r} must be an int >= 1")
+
+
+def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective: str = "peak",
+            max_simulations: int = 400, n_random_seeds: int = N_RANDOM_SEEDS, seed: int = 0, trust: float = 1.0,
+            trust_min: float = TRUST_MIN, peak_candidates: int = PEAK_CANDIDATES,
+            patience: int | None = PATIENCE) -> Falsification:
+    """A lower bound on the worst objective of ``output`` of a limited loop over ``joint`` (module docstring).
 
     Parameters
     ----------
@@ -193,11 +323,13 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simul
     joint : JointSet
         The uncertainty set (on the loop's inputs; its grid sets the horizon).
     output : str
-        The output whose peak is maximised.
+        The output whose objective is maximised.
+    objective : str
+        A peak-type objective of :mod:`worstcase.objectives`: ``"peak"``, ``"nadir"`` or ``"rocof"``.
     max_simulations : int
-        Most limited-loop simulations, seeds included (>= 1).
+        Most limited-loop simulations, seeds included (>= 1 + n_random_seeds).
     n_random_seeds : int
-        Random vertices tried besides the linear worst case (>= 0).
+        Random vertices tried besides the linear worst case (>= 0; :data:`N_RANDOM_SEEDS`).
     seed : int
         Seed of the random vertices.
     trust : float
@@ -210,49 +342,47 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, max_simul
     Returns
     -------
     Falsification
+
+    Raises
+    ------
+    ObjectiveNotSupportedError
+        An energy objective (ISE, IAE) or another objective that is not peak-type.
     """
-    if not (isinstance(max_simulations, int) and max_simulations >= 1 + n_random_seeds):
-        raise ValueError(f"falsify: max_simulations={max_simulations!r} must be an int >= 1 + n_random_seeds")
-    if not (isinstance(n_random_seeds, int) and n_random_seeds >= 0):
-        raise ValueError(f"falsify: n_random_seeds={n_random_seeds!r} must be an int >= 0")
-    if not 0 < trust <= 1 or not 0 < trust_min <= trust:
-        raise ValueError(f"falsify: trust={trust!r}, trust_min={trust_min!r} must satisfy 0 < trust_min <= trust <= 1")
-    if output not in loop.outputs:
-        raise ValueError(f"falsify: output={output!r} not in loop outputs {list(loop.outputs)}")
-    if not (isinstance(peak_candidates, int) and peak_candidates >= 1):
-        raise ValueError(f"falsify: peak_candidates={peak_candidates!r} must be an int >= 1")
+    obj = falsified_objective(objective)
+    _check(loop, output, max_simulations, n_random_seeds, trust, trust_min, peak_candidates, patience)
     t0 = time.perf_counter()
     form = joint.inequality_form()
-    k0 = int(round(joint.grid.t0 / loop.dt)) + 1
-    search = _Search(loop, joint, output, k0)
-    seed_values = {}
-    for name, z in _seeds(loop, joint, form, output, n_random_seeds, seed).items():
-        seed_values[name] = search.evaluate(z)[0]
-    value, z, r, k, sign = search.best
+    search = _Search(loop, joint, output, obj, _SetLP(form), 1 + n_random_seeds)
+    seed_values = {name: search.evaluate(z)[0] for name, z in _seeds(search, n_random_seeds, seed).items()}
+    value, z, r, _ = search.best
     width = form.hi - form.lo
     aux = np.arange(form.n_z) >= form.n_x
     start_trust = trust
-    targets = _peak_candidates(r[output][0], k0, peak_candidates, round(joint.grid.tau / loop.dt))
-    while search.sims < max_simulations and targets:
-        k_t, sign_t = targets[0]
-        g = _period_gradient(search, r, k_t, sign_t, form.n_z)
-        lo = np.where(aux, form.lo, np.maximum(form.lo, z - trust * width))
-        hi = np.where(aux, form.hi, np.minimum(form.hi, z + trust * width))
-        z_new = _lp(form, g, lo, hi)
+    targets = search.candidates(r, peak_candidates)
+    while search.sims < max_simulations and targets and not search.stale(patience):
+        g = search.gradient(r, *targets[0])
+        # Periods the linearised sample does not see (after it) stay put: the LP would move them
+        # to any vertex of its tie, and they shape every later peak.
+        radius = np.where(g != 0.0, trust * width, 0.0)
+        lo = np.where(aux, form.lo, np.maximum(form.lo, z - radius))
+        hi = np.where(aux, form.hi, np.minimum(form.hi, z + radius))
+        z_new = search.lp.solve(g, lo, hi)
+        predicted = float(g @ (z_new - z))
         # No predicted ascent (a stationary point on these pieces) or no room left: the next peak.
-        stalled = g @ (z_new - z) <= 1e-12 * max(1.0, abs(value))
+        stalled = predicted <= 1e-12 * max(1.0, abs(value))
         if not stalled:
-            new_value, r_new, k_new, sign_new = search.evaluate(z_new)
+            new_value, r_new = search.evaluate(z_new)
             if new_value > value:
-                value, z, r, k, sign = new_value, z_new, r_new, k_new, sign_new
-                trust = min(1.0, TRUST_GROWTH * trust)
-                targets = _peak_candidates(r[output][0], k0, peak_candidates, round(joint.grid.tau / loop.dt))
+                if new_value - value >= TRUST_GOOD_RATIO * predicted:
+                    trust = min(1.0, TRUST_GROWTH * trust)
+                value, z, r = new_value, z_new, r_new
+                targets = search.candidates(r, peak_candidates)
                 continue
-            trust /= TRUST_SHRINK
+            trust *= _shrink(predicted, new_value - value)
         if stalled or trust < trust_min:
             targets, trust = targets[1:], start_trust
-    value, z, r, k, _ = search.best
+    value, z, r, k = search.best
     x = joint.split(z[: joint.size])
-    return Falsification(value, float(r.t[k]), tuple(np.array(p) for p in x), to_inputs(joint, z[: joint.size]), r,
-                         search.sims, time.perf_counter() - t0, tuple(search.history), seed_values)
-
+    t_k = r.t[k + 1] if obj.derivative else r.t[k]
+    return Falsification(value, float(t_k), tuple(np.array(p) for p in x), to_inputs(joint, z[: joint.size]), r,
+                         search.sims, time.perf_counter() - t0, tuple(search.history), seed_values, obj.name)
