@@ -4,7 +4,9 @@ For a paper campaign with worst cases: per loop, the paper's step beside the
 exact worst case in each set, the ratio and how the value is certified, and
 one sentence per set saying what it allows.  For a campaign with a |Δf| limit
 (stress): the row counts as the CLI prints them and, per loop, what passes
-and what fails.  Any other campaign: counts and the worst row per controller.
+and what fails.  A campaign whose worst-case rows are on a loop with limits: per loop, the
+bracket [lower, upper] of its worst case, the gap and the status.  Any other campaign: counts
+and the worst row per controller.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 import pandas as pd
 
 from .campaign import CampaignData
+from .limits import limit_quantity, limited_rows
 from .robustness import (as_float, certificate, fmt, horizon_caveat, horizon_verdict, ordered_sets,
                          peak_at_horizon_end, set_horizon, set_sentences, worst_per_set)
 from .stress import (frequency_limit, grid_columns, limit_table, limit_verdicts, point_name, row_counts,
@@ -204,6 +207,36 @@ def _worst_rows(data: CampaignData) -> tuple[list[str], Table | None]:
     return lead, table
 
 
+def _limited_bounds(data: CampaignData) -> tuple[list[str], Table | None]:
+    """Per bounded quantity and loop, the limited worst-case row with the largest lower bound: its
+    bracket [lower, upper], gap and status (a lower bound is never called a worst case)."""
+    groups = limited_rows(stable_rows(data.results))
+    if not groups:
+        return [], None
+    grid = grid_columns(data.manifest, data.results)
+    lead, body = [], []
+    for rows, stem in groups:
+        unit, what = manifest_unit(data.manifest, f"{stem}_lower"), limit_quantity(stem)
+        for controller in dict.fromkeys(rows["controller"]):
+            mine = rows[rows["controller"] == controller]
+            rec = mine.loc[pd.to_numeric(mine[f"{stem}_lower"], errors="coerce").idxmax()]
+            lower, upper, gap = (as_float(rec.get(c)) for c in (f"{stem}_lower", f"{stem}_upper", "gap"))
+            where, status = point_name(rec, grid), str(rec.get("status", ""))
+            bracket = (f"lies in [{fmt(lower)}, {fmt(upper)}] {unit}" if upper is not None
+                       else f"is at least {fmt(lower)} {unit} (no MILP bound)")
+            gap_text = "—" if gap is None else f"{100 * gap:.2g} %"
+            lead.append(f"{controller}: with limits the worst {what} {bracket}"
+                        f"{'' if gap is None else f', gap {gap_text}'}, {status}, at {where}.")
+            body.append(Row((Cell(str(controller)), Cell(what), Cell(where), Cell(fmt(lower), numeric=True),
+                             Cell(fmt(upper), numeric=upper is not None), Cell(unit), Cell(gap_text, numeric=True),
+                             Cell(status))))
+    header = (tuple(Cell(t) for t in ("loop", "bounded quantity", "worst row", "lower bound", "upper bound", "unit",
+                                      "gap", "status")),)
+    return lead, Table("With limits: the bracket of each loop's worst case (falsified lower bound, MILP upper bound; "
+                       "'certified' only where the gap closed)", header, tuple(body), css="headline",
+                       source="results.csv")
+
+
 def _set_where(data: CampaignData, source: str) -> str:
     """``the box set of Table 3 test16``: a tune source in words, from the manifest parameters."""
     params = data.manifest.get("parameters") if isinstance(data.manifest.get("parameters"), Mapping) else {}
@@ -248,7 +281,10 @@ def build_headline(data: CampaignData) -> Headline:
         lead = (f"Limit |Δf| ≤ {fmt(limit)} Hz on the exact worst case of every grid point.",
                 *limit_verdicts(results, grid, limit))
         return Headline(lead, limit_table(results, grid, limit), sets, notes)
+    bounds_lead, bounds_table = _limited_bounds(data)
     lead, table = _worst_rows(data)
+    if bounds_lead:  # step rows of a limited plant (df_max) follow the bounds the campaign exists for
+        lead, table = bounds_lead + lead, bounds_table
     if not lead:
         lead = [f"Campaign {data.manifest.get('campaign', data.folder.name)}: no worst case or peak was recorded."]
     return Headline(tuple(lead), table, (), notes + tuple(_paper_note(data.paper)))

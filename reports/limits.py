@@ -23,7 +23,7 @@ from .figures import RC_PARAMS, figure_to_svg
 from .sections import Block, Section, SectionBuilder, make_section, register_section, text_block
 from .units import axis_label, metric_unit
 
-__all__ = ["LIMIT_COLORS", "limited_rows", "limited_trace_svg", "limits_section", "active_spans"]
+__all__ = ["LIMIT_COLORS", "limited_rows", "limit_quantity", "limited_trace_svg", "limits_section", "active_spans"]
 
 LIMIT_COLORS = ("#ff7f0e", "#9467bd", "#17becf", "#bcbd22", "#e377c2", "#8c564b")
 """Shading colour of each limit, in the order of the trace's ``active:`` columns."""
@@ -32,15 +32,29 @@ _STATUS_TEXT = {"certified": "certified (gap within the tolerance)",
                 "lower bound only": "lower bound only (the MILP stopped with a gap)"}
 
 
-def limited_rows(results: pd.DataFrame) -> tuple[pd.DataFrame, str] | None:
-    """The worst-case rows of a limited plant and their value column stem (``df_max`` or ``peak``), or None."""
-    for stem in ("df_max", "peak"):
-        col = f"{stem}_lower"
-        if col in results.columns:
-            rows = results[pd.to_numeric(results[col], errors="coerce").notna()]
-            if not rows.empty:
-                return rows, stem
-    return None
+_QUANTITIES = {"df_max": "peak |Δf|", "peak": "peak", "df_nadir": "nadir depth −min Δf", "nadir": "nadir depth −min y",
+               "rocof_max": "RoCoF max |Δf(t_k+1) − Δf(t_k)|/dt", "rocof": "RoCoF max |y(t_k+1) − y(t_k)|/dt"}
+"""What each value column stem of a limited row bounds, in the maximised sense (:mod:`campaigns.kinds.limits`)."""
+
+
+def limit_quantity(stem: str) -> str:
+    """The bounded quantity of a value column stem in words (``df_nadir`` → ``nadir depth −min Δf``)."""
+    return _QUANTITIES.get(stem, stem)
+
+
+def limited_rows(results: pd.DataFrame) -> list[tuple[pd.DataFrame, str]]:
+    """The worst-case rows of a limited plant, grouped by value column stem (``df_max``, ``df_nadir``,
+    ``rocof_max``, ``peak``...: every ``<stem>_lower`` with its ``<stem>_upper``), in column order;
+    empty when there are none."""
+    out = []
+    for col in results.columns:
+        stem = str(col).removesuffix("_lower")
+        if stem == col or f"{stem}_upper" not in results.columns:
+            continue
+        rows = results[pd.to_numeric(results[col], errors="coerce").notna()]
+        if not rows.empty:
+            out.append((rows, stem))
+    return out
 
 
 def active_spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -126,53 +140,61 @@ def limited_trace_svg(frame: pd.DataFrame, controller: str, output: str, title: 
         return figure_to_svg(fig, key, title)
 
 
+def _linear_bound(stem: str) -> str:
+    return "bound_linear" if stem in ("df_max", "peak") else f"{stem}_bound_linear"
+
+
 def _value_table(rows: pd.DataFrame, stem: str) -> tables.Table:
-    cols = ["case", "controller", "set", f"{stem}_linear", f"{stem}_lower", f"{stem}_upper", "gap", "status",
-            "peak_time", "falsify_simulations", "falsify_s", "milp_status", "milp_s"]
+    cols = ["case", "controller", "set", f"{stem}_linear", _linear_bound(stem), f"{stem}_lower", f"{stem}_upper",
+            "gap", "status", "peak_time", "falsify_simulations", "falsify_s", "milp_status", "milp_s"]
     units = {c: metric_unit(c) for c in cols}
-    return tables.frame_table(rows, "Worst case with limits: linear worst case of the same loop without limits, "
-                                    "falsified lower bound, MILP upper bound, relative gap and status",
-                              columns=[c for c in cols if c in rows.columns], units=units)
+    return tables.frame_table(rows, f"Worst {limit_quantity(stem)} with limits: linear worst case of the same loop "
+                                    "without limits and its bound, falsified lower bound, MILP upper bound, relative "
+                                    "gap and status", columns=[c for c in cols if c in rows.columns], units=units)
 
 
 def _sentence(row: pd.Series, stem: str) -> str:
     lo, hi, lin = (row[f"{stem}_{k}"] for k in ("lower", "upper", "linear"))
     gap = row.get("gap")
+    what = limit_quantity(stem)
     where = f"{row['controller']}, {row['case']}"
-    bracket = (f"the worst peak lies in [{tables.format_value(lo)}, {tables.format_value(hi)}]"
-               if pd.notna(hi) else f"the worst peak is at least {tables.format_value(lo)} (no MILP bound)")
+    bracket = (f"the worst {what} lies in [{tables.format_value(lo)}, {tables.format_value(hi)}]"
+               if pd.notna(hi) else f"the worst {what} is at least {tables.format_value(lo)} (no MILP bound)")
     gap_text = f", gap {100 * float(gap):.1f} %" if pd.notna(gap) else ""
     return (f"{where}: {bracket}{gap_text}, {_STATUS_TEXT.get(str(row['status']), str(row['status']))}; "
             f"the linear loop's exact worst case is {tables.format_value(lin)}.")
 
 
 def limits_section(b: SectionBuilder) -> Section | None:
-    """The limits section: bounds table, one sentence per row, trajectories with the limits shaded."""
-    found = limited_rows(b.data.results)
-    if found is None:
+    """The limits section: per bounded quantity a bounds table, one sentence per row, trajectories with the
+    limits shaded."""
+    groups = limited_rows(b.data.results)
+    if not groups:
         return None
-    rows, stem = found
     blocks: list[Block | None] = [
-        text_block("With limits the loop is not linear: its worst case is bracketed between the simulated peak of a "
-              "point of the set (falsification from the linear worst case) and the MILP's proved upper bound. A row "
-              "is 'certified' only when the gap closes to the source's certified_gap; otherwise it is a lower bound "
-              "only, never a worst case."),
-        Block("table", _value_table(rows, stem)),
-        *(text_block(_sentence(row, stem)) for _, row in rows.iterrows()),
-    ]
-    for _, row in rows.iterrows():
-        stem_name = str(row["scenario"])
-        frame = b.data.traces.get(stem_name)
-        if frame is None:
-            continue
-        b.used.add(stem_name)
-        title = f"{row['controller']}, {row['case']}: the lower bound's point, with limits ({row['status']})"
-        caption = (f"{row['controller']}, {row['case']} ({row['status']}): the output at the lower bound's point of the set "
-                   "(solid) and the linear loop at its own worst case (dashed); shaded where each limit binds, "
-                   "one lane per limit below.")
-        output = "df" if stem == "df_max" else str(row["output"])
-        blocks.append(b.figure(limited_trace_svg, frame, str(row["controller"]), output, title, caption=caption))
+        text_block("With limits the loop is not linear: its worst case is bracketed between the simulated value of a "
+              "point of the set (falsification from the linear worst case) and the MILP's proved upper bound, in the "
+              "maximised sense (a nadir as its depth −min Δf). A row is 'certified' only when the gap closes to the "
+              "source's certified_gap; otherwise it is a lower bound only, never a worst case.")]
+    for rows, stem in groups:
+        blocks += [Block("table", _value_table(rows, stem)), *(text_block(_sentence(row, stem)) for _, row in rows.iterrows())]
+        blocks += [_figure(b, row, stem) for _, row in rows.iterrows()]
     return make_section("limits", "Bounds on the worst case with limits", blocks)
+
+
+def _figure(b: SectionBuilder, row: pd.Series, stem: str) -> Block | None:
+    stem_name = str(row["scenario"])
+    frame = b.data.traces.get(stem_name)
+    if frame is None:
+        return None
+    b.used.add(stem_name)
+    title = f"{row['controller']}, {row['case']}: the lower bound's point, with limits ({row['status']})"
+    caption = (f"{row['controller']}, {row['case']} ({row['status']}): the output at the lower bound's point of the set "
+               "(solid) and the linear loop at its own worst case (dashed); shaded where each limit binds, "
+               "one lane per limit below.")
+    output = row.get("output")  # an input's set names its output; a PV/load row's is Δf
+    output = output if isinstance(output, str) and output else "df"
+    return b.figure(limited_trace_svg, frame, str(row["controller"]), output, title, caption=caption)
 
 
 register_section("limits", limits_section, 95)  # after the results summary (90), before the stress sections

@@ -194,9 +194,12 @@ def metric_unit(metric: str, signal_unit_: str = "Hz", overrides: Mapping[str, s
         return str(overrides[metric])
     if metric in METRIC_UNITS:
         return METRIC_UNITS[metric].format(u=signal_unit_)
-    if metric.endswith("_bound") and metric.removesuffix("_bound") in METRIC_UNITS:
-        # A worst case's certificate carries its objective's unit (rocof_max_bound: Hz/s).
-        return metric_unit(metric.removesuffix("_bound"), signal_unit_, overrides)
+    for suffix in ("_bound", "_lower", "_upper", "_linear"):
+        if metric.endswith(suffix) and metric != suffix.lstrip("_"):
+            # A worst case's certificate and a limited row's bounds carry its objective's unit
+            # (rocof_max_bound, rocof_max_lower, rocof_max_bound_linear: Hz/s).
+            if unit := metric_unit(metric.removesuffix(suffix), signal_unit_, overrides):
+                return unit
     return COLUMN_UNITS.get(metric, "")
 
 

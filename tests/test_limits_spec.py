@@ -110,8 +110,6 @@ BAD = [
                       source_keys='input = "V_ref"\noutput = "dVt"\nset_horizon = 5.0\nmilp_time_limit = 20.0'),
      "plant.limits[0].signal='dP_DG': the loop of controller 'Integral' has no signal a limit can act on "
      "(limits act on the lfc loop and on open user models)"),
-    ("another objective", dict(source_keys=WORST + '\nobjective = "rocof"'),
-     "sources.worst.objective='rocof': with [[plant.limits]] only objective = 'peak' is bounded"),
     ("short set", dict(source_keys=WORST.replace("set_horizon = 5.0", "set_horizon = 4.0")),
      "sources.worst.set_horizon=4.0: must equal loop.horizon=5.0 with [[plant.limits]]"),
     ("search key without limits", dict(limits=""),
@@ -140,6 +138,14 @@ def test_validate_and_run_refuse_a_bad_limit_in_one_line(tmp_path, capsys, what,
         assert cli.main([command[0], str(path), *command[1:]]) == 2, command
         assert _one_error_line(capsys).startswith(f"wc-campaign: error: {path}: {message}"), command
     assert not out.exists()
+
+
+@pytest.mark.parametrize("objective", ["nadir", "rocof"])
+def test_a_peak_type_objective_other_than_the_peak_is_bounded_with_limits(tmp_path, capsys, objective):
+    # falsify and certify bound every peak-type objective of the registry: validate accepts it (exit 0).
+    path = _write(tmp_path, source_keys=WORST + f'\nobjective = "{objective}"')
+    assert cli.main(["validate", str(path)]) == 0, capsys.readouterr().err
+    assert load_spec(path).sources[0].objective == objective
 
 
 def test_limits_are_resolved_and_read_back_as_the_same_spec(tmp_path):

@@ -126,7 +126,10 @@ class Falsification:
 
 def falsified_objective(name: str) -> Objective:
     """The registered peak-type objective ``name``, or :class:`ObjectiveNotSupportedError` in one line."""
-    obj = objective(name)
+    try:
+        obj = objective(name)
+    except KeyError as exc:
+        raise ObjectiveNotSupportedError(f"falsify: {exc.args[0]}") from None
     if not obj.exact:
         raise ObjectiveNotSupportedError(f"falsify: objective={name!r} is an energy objective (a lower bound "
                                          f"already); falsify maximises one of {list(peak_type_names())}")

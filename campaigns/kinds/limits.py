@@ -2,7 +2,7 @@
 
 A loop with limits is not linear, so its worst case over a set is bracketed, never claimed:
 
-* the **lower bound** is the simulated peak of a point of the set, found by falsification
+* the **lower bound** is the simulated objective of a point of the set, found by falsification
   from the exact linear worst case (:func:`worstcase.falsify`; budget ``max_simulations``,
   ``search_seeds`` random start vertices drawn with ``search_seed``);
 * the **upper bound** is the MILP certificate (:func:`worstcase.certify`, HiGHS with the
@@ -10,10 +10,16 @@ A loop with limits is not linear, so its worst case over a set is bracketed, nev
 * ``status`` is ``certified`` when (upper − lower)/upper ≤ ``certified_gap``, else
   ``lower bound only`` with the ``gap`` reached.
 
-Each worst-case row on a limited plant has, for its value column ``C`` (``df_max`` for a
-PV/load set, ``peak`` for an input's set): ``C_lower``, ``C_upper``, ``gap``, ``status``,
-``peak_time`` (of the lower bound's peak), the linear worst case of the same loop without
-limits beside them (``C_linear``, ``bound_linear``), the search's ``falsify_simulations`` and
+The source's ``objective`` is any peak-type objective of :mod:`worstcase.objectives`
+(``"peak"``, ``"nadir"``, ``"rocof"``), bounded in its *maximised* sense: the peak |y|, the
+nadir's depth −min y (≥ 0 for a frequency drop), the RoCoF max |Δy|/dt [unit/s]. Each
+worst-case row on a limited plant has, for its value column ``C`` (:func:`limit_stem`:
+``df_max`` for the peak of a PV/load set, ``peak`` for an input's set; otherwise the
+registry's column, ``df_nadir``, ``rocof_max``, or for an input's set the objective's name):
+``C_lower``, ``C_upper``, ``gap``, ``status``, ``peak_time`` (of the lower bound's sample),
+the linear worst case of the same loop without limits beside them in the same sense
+(``C_linear`` and its certificate ``bound_linear``; ``C_bound_linear`` for an objective other
+than the peak, so that a column carries one unit), the search's ``falsify_simulations`` and
 HiGHS's ``milp_status``, ``milp_binaries``. Its times ``falsify_s`` and ``milp_s`` are kept
 in ``results.csv`` (the only machine-dependent columns there): a certificate that stops at its
 time limit depends on the machine anyway, and the row says so in its status. With traces, a
@@ -39,7 +45,7 @@ from controllers import LimitedLoop, simulate, simulate_limited
 from ..spec.limits_spec import limit_label
 from ..spec.sources import WorstCaseSource
 
-__all__ = ["CERTIFIED", "LOWER_ONLY", "limited_worst", "limit_columns", "active_masks"]
+__all__ = ["CERTIFIED", "LOWER_ONLY", "limited_worst", "limit_stem", "limit_columns", "active_masks"]
 
 CERTIFIED = "certified"
 """Status of a row whose MILP gap closed to the source's ``certified_gap``."""
@@ -64,10 +70,20 @@ def active_masks(loop: LimitedLoop, response) -> dict[str, np.ndarray]:
     return out
 
 
-def limit_columns(src) -> tuple[str, ...]:
-    """The value columns of a limited worst-case row of ``src``: lower, upper, linear."""
-    c = "df_max" if isinstance(src, WorstCaseSource) else "peak"
-    return f"{c}_lower", f"{c}_upper", f"{c}_linear"
+def limit_stem(src) -> str:
+    """The value column a worst-case row of ``src`` would have without limits (module docstring)."""
+    pv_load = isinstance(src, WorstCaseSource)
+    if src.objective == "peak":
+        return "df_max" if pv_load else "peak"
+    from worstcase import objective
+
+    return objective(src.objective).column if pv_load else src.objective
+
+
+def limit_columns(src) -> tuple[str, str, str, str]:
+    """The value columns of a limited worst-case row of ``src``: lower, upper, linear, linear bound."""
+    c = limit_stem(src)
+    return f"{c}_lower", f"{c}_upper", f"{c}_linear", "bound_linear" if src.objective == "peak" else f"{c}_bound_linear"
 
 
 def limited_worst(loop, lim: LimitedLoop, item, ctx, joint, output: str) -> tuple[dict, dict]:
@@ -84,20 +100,21 @@ def limited_worst(loop, lim: LimitedLoop, item, ctx, joint, output: str) -> tupl
     joint : JointSet
         The source's set (its grid ends at the loop's horizon).
     output : str
-        The output whose peak is bounded.
+        The output whose objective (the source's) is bounded.
     """
-    from worstcase import CertificateError, SolverError, certify, falsify, to_inputs, worst_peak
+    from worstcase import CertificateError, SolverError, certify, falsify, objective, to_inputs, worst_case
 
     src = item.scenario.source
     sc = item.scenario
-    linear = worst_peak(loop, joint, output)
-    fal = falsify(lim, joint, output, max_simulations=src.max_simulations, n_random_seeds=src.search_seeds,
-                  seed=src.search_seed)
-    lower_col, upper_col, linear_col = limit_columns(src)
-    row = {linear_col: float(linear.value), "bound_linear": float(linear.bound),
+    linear = worst_case(loop, joint, src.objective, output)
+    sign = objective(src.objective).sign  # the registry reports the nadir as a minimum; the bounds maximise
+    fal = falsify(lim, joint, output, objective=src.objective, max_simulations=src.max_simulations,
+                  n_random_seeds=src.search_seeds, seed=src.search_seed)
+    lower_col, upper_col, linear_col, linear_bound_col = limit_columns(src)
+    row = {linear_col: sign * float(linear.value), linear_bound_col: sign * float(linear.bound),
            "falsify_simulations": int(fal.simulations), "falsify_s": float(fal.solve_time), "method": "falsify+milp"}
     try:
-        cert = certify(lim, joint, output, incumbent=fal, time_limit=src.milp_time_limit,
+        cert = certify(lim, joint, output, objective=src.objective, incumbent=fal, time_limit=src.milp_time_limit,
                        gap_target=src.certified_gap, seed=src.search_seed)
     except (CertificateError, SolverError) as exc:
         row |= {lower_col: float(fal.value), upper_col: math.nan, "gap": math.nan, "status": LOWER_ONLY,

@@ -69,7 +69,7 @@ def check_limited(spec) -> None:
     SpecError
         Without limits: a worst-case source that sets a search key. With limits: a kind
         other than ``sweep``, a signal unknown or not computed by some controller's loop, a
-        worst-case objective other than the peak, a set shorter than the loop's horizon.
+        set shorter than the loop's horizon.
     """
     plant = spec.plant
     worst = [s for s in spec.sources if isinstance(s, (WorstCaseSource, InputWorstCase))]
@@ -87,9 +87,6 @@ def check_limited(spec) -> None:
         raise SpecError(f"kind={spec.kind!r} takes no limits ({why})", key="plant.limits",
                         value=[limit_label(el) for el in plant.limits])
     for s in worst:
-        if s.objective != "peak":
-            raise SpecError("with [[plant.limits]] only objective = 'peak' is bounded (falsification and MILP)",
-                            key=f"sources.{s.name}.objective", value=s.objective)
         if s.set_horizon != spec.loop.horizon:
             raise SpecError(f"must equal loop.horizon={spec.loop.horizon!r} with [[plant.limits]] (the MILP bounds "
                             "the peak over the set's periods only)", key=f"sources.{s.name}.set_horizon",

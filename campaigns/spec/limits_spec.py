@@ -123,8 +123,10 @@ LIMITS_SUMMARY = (
     "`dP_DG`, cited in `controllers.limits`). With limits a worst-case source's row brackets the worst peak: "
     "falsified lower bound, MILP upper bound, gap and status `certified` or `lower bound only` "
     "(`campaigns.kinds.limits`), set by its keys " + ", ".join(f"`{k}`" for k in SEARCH_KEYS) + "; its set must "
-    "end at `loop.horizon`, and only `objective = \"peak\"` is bounded. Step and noise rows are simulated with "
-    "the limits. Kinds `stress` and `tune` take no limits.")
+    "end at `loop.horizon`. Its `objective` (`peak`, `nadir`, `rocof`) is bounded in the maximised sense, the "
+    "nadir as its depth −min Δf, in columns named after the objective's (`df_nadir_lower`, `df_nadir_upper`, "
+    "`df_nadir_linear`). Step and noise rows are simulated with the limits. Kinds `stress` and `tune` take no "
+    "limits.")
 """The ``[[plant.limits]]`` section's text of ``docs/spec-reference.md``."""
 
 
