@@ -12,7 +12,7 @@ from campaigns.kinds.scenarios import input_worst_case_set, plan, run_chunk, wor
 from campaigns.spec import parse_spec
 from controllers import (Deadband, PiecewiseConstant, Saturation, lfc_dobc, lfc_limited_loop, lfc_loop,
                          simulate_limited)
-from worstcase import certify, falsify, worst_peak
+from worstcase import certify, falsify, objective, worst_case, worst_peak
 
 # Three 0.5 s periods per channel at dt = 0.1 s: a MILP that HiGHS closes in about a second.
 SOURCE = {"name": "worst", "type": "worstcase", "set": "box", "budget": "test16", "t0": 0.5, "tau": 0.5,
@@ -130,3 +130,41 @@ def test_an_input_set_row_is_bounded_like_a_pv_load_row():
     assert (row["peak_lower"], row["peak_upper"]) == (cert.lower, cert.upper)
     assert row["peak_linear"] == worst_peak(lfc_loop(dt=0.1), joint, "df").value
     assert row["status"] == (CERTIFIED if cert.gap <= 0.01 else LOWER_ONLY)
+
+
+@pytest.fixture(scope="module", params=["nadir", "rocof"])
+def by_objective(request):
+    doc = _doc(LIMITS) | {"sources": [SOURCE | {"objective": request.param}]}
+    return request.param, doc, _rows(doc)[0]
+
+
+def test_an_objective_row_is_named_after_the_registry_and_maximised(by_objective):
+    # The bounds carry the registry's column (df_nadir, rocof_max) in the maximised sense; the linear worst case
+    # beside them is the engine's with the registry's sign undone (the nadir is reported as a minimum).
+    obj, doc, rows = by_objective
+    col = {"nadir": "df_nadir", "rocof": "rocof_max"}[obj]
+    joint = worst_case_set(parse_spec(doc).sources[0])
+    for name, dobc in (("Integral", None), ("DOBC", lfc_dobc())):
+        row = rows[name]
+        assert {f"{col}_lower", f"{col}_upper", f"{col}_linear", f"{col}_bound_linear"} <= set(row)
+        assert "df_max_lower" not in row and "bound_linear" not in row
+        linear = worst_case(lfc_loop(dobc=dobc, dt=0.1), joint, obj, "df")
+        sign = objective(obj).sign
+        assert (row[f"{col}_linear"], row[f"{col}_bound_linear"]) == (sign * linear.value, sign * linear.bound)
+        loop = lfc_limited_loop(limits=(Deadband("df_gov", 0.3), Saturation("dP_DG", -0.05, 0.06)), dobc=dobc, dt=0.1)
+        fal = falsify(loop, joint, objective=obj, seed=0)
+        assert row["falsify_simulations"] == fal.simulations and row[f"{col}_lower"] >= fal.value > 0
+
+
+def test_an_objective_row_is_the_engines_certificate(by_objective):
+    # The campaign passes its objective to certify (worstcase.milp): the same floats as a direct call.
+    obj, doc, rows = by_objective
+    col = {"nadir": "df_nadir", "rocof": "rocof_max"}[obj]
+    joint = worst_case_set(parse_spec(doc).sources[0])
+    loop = lfc_limited_loop(limits=(Deadband("df_gov", 0.3), Saturation("dP_DG", -0.05, 0.06)), dt=0.1)
+    cert = certify(loop, joint, objective=obj, incumbent=falsify(loop, joint, objective=obj, seed=0),
+                   time_limit=60.0, seed=0)
+    row = rows["Integral"]
+    assert (row[f"{col}_lower"], row[f"{col}_upper"], row["gap"]) == (cert.lower, cert.upper, cert.gap)
+    assert row["status"] == (CERTIFIED if cert.gap <= 0.01 else LOWER_ONLY)
+    assert row[f"{col}_lower"] <= row[f"{col}_upper"]
