@@ -107,6 +107,10 @@ class Falsification:
         The value of each start point (``"linear"``, ``"random0"``...).
     objective : str
         The registry name of the objective (``"peak"``, ``"nadir"``, ``"rocof"``).
+    time_split : dict[str, float]
+        Wall time [s] of the parts of ``solve_time``: ``"linear_seed"`` (the linear engine's
+        worst case), ``"simulate"`` (the limited-loop simulations), ``"gradient"`` (the adjoint
+        passes) and ``"lp"`` (the HiGHS model, its solves and the random seeds' vertices).
     status : str
         ``"lower bound only"``.
     """
@@ -121,6 +125,7 @@ class Falsification:
     history: tuple[float, ...]
     seed_values: dict[str, float]
     objective: str = "peak"
+    time_split: dict[str, float] = field(default_factory=dict)
     status: str = "lower bound only"
 
 
@@ -215,12 +220,21 @@ class _Search:
     sims: int = 0
     history: list = field(default_factory=list)
     best: tuple | None = None  # (value, z, response, k)
+    times: dict = field(default_factory=lambda: dict.fromkeys(("linear_seed", "simulate", "gradient", "lp"), 0.0))
+
+    def timed(self, part: str, fn, *args):
+        """``fn(*args)``, its wall time added to ``times[part]``."""
+        t0 = time.perf_counter()
+        out = fn(*args)
+        self.times[part] += time.perf_counter() - t0
+        return out
 
     def evaluate(self, z: np.ndarray) -> tuple[float, LimitedResponse]:
         x = z[: self.joint.size]
         if not self.joint.contains(x):
             raise SetExitError(f"falsify: iterate {self.sims} leaves the set")
-        r = simulate_limited(self.loop, to_inputs(self.joint, x), self.joint.grid.horizon, (self.output,))
+        r = self.timed("simulate", simulate_limited, self.loop, to_inputs(self.joint, x), self.joint.grid.horizon,
+                       (self.output,))
         value, k, _ = _best_sample(self.obj, _series(self.obj, r[self.output][0], self.loop.dt))
         self.sims += 1
         if self.best is None or value > self.best[0]:
@@ -274,18 +288,22 @@ class _Search:
     def _sample_gradient(self, r: LimitedResponse, k: int) -> np.ndarray:
         grid = self.joint.grid
         lead = round(grid.t0 / grid.tau) * round(grid.tau / self.loop.dt)
-        return sample_gradient(self.loop, r, self.output, k, first=lead)
+        return self.timed("gradient", sample_gradient, self.loop, r, self.output, k, 0, lead)
+
+    def solve(self, cost: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """:meth:`_SetLP.solve`, timed."""
+        return self.timed("lp", self.lp.solve, cost, lo, hi)
 
 
 def _seeds(search: _Search, n_random: int, seed: int) -> dict[str, np.ndarray]:
     """Start points: the linear worst case, then vertices of random linear objectives."""
     form, joint = search.lp.form, search.joint
-    wc = worst_case(search.loop.linear, joint, search.obj.name, search.output)
-    seeds = {"linear": _with_auxiliaries(search.lp, form, joint.stack(wc.x))}
+    wc = search.timed("linear_seed", worst_case, search.loop.linear, joint, search.obj.name, search.output)
+    seeds = {"linear": search.timed("lp", _with_auxiliaries, search.lp, form, joint.stack(wc.x))}
     rng = np.random.default_rng(seed)
     for i in range(n_random):
         c = np.concatenate([rng.standard_normal(form.n_x), np.zeros(form.n_z - form.n_x)])
-        seeds[f"random{i}"] = search.lp.solve(c, form.lo, form.hi)
+        seeds[f"random{i}"] = search.solve(c, form.lo, form.hi)
     return seeds
 
 
@@ -355,7 +373,9 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
     _check(loop, output, max_simulations, n_random_seeds, trust, trust_min, peak_candidates, patience)
     t0 = time.perf_counter()
     form = joint.inequality_form()
+    t_lp = time.perf_counter()
     search = _Search(loop, joint, output, obj, _SetLP(form), 1 + n_random_seeds)
+    search.times["lp"] += time.perf_counter() - t_lp
     seed_values = {name: search.evaluate(z)[0] for name, z in _seeds(search, n_random_seeds, seed).items()}
     value, z, r, _ = search.best
     width = form.hi - form.lo
@@ -369,7 +389,7 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         radius = np.where(g != 0.0, trust * width, 0.0)
         lo = np.where(aux, form.lo, np.maximum(form.lo, z - radius))
         hi = np.where(aux, form.hi, np.minimum(form.hi, z + radius))
-        z_new = search.lp.solve(g, lo, hi)
+        z_new = search.solve(g, lo, hi)
         predicted = float(g @ (z_new - z))
         # No predicted ascent (a stationary point on these pieces) or no room left: the next peak.
         stalled = predicted <= 1e-12 * max(1.0, abs(value))
@@ -388,4 +408,5 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
     x = joint.split(z[: joint.size])
     t_k = r.t[k + 1] if obj.derivative else r.t[k]
     return Falsification(value, float(t_k), tuple(np.array(p) for p in x), to_inputs(joint, z[: joint.size]), r,
-                         search.sims, time.perf_counter() - t0, tuple(search.history), seed_values, obj.name)
+                         search.sims, time.perf_counter() - t0, tuple(search.history), seed_values, obj.name,
+                         dict(search.times))

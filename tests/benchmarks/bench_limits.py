@@ -12,9 +12,14 @@ deadband ±0.036 Hz, GRC 1 p.u./s, output ±0.5 p.u.) at dt = :data:`DT`, on the
 test-16 box set (:func:`campaigns.kinds.table3.table3_sets`, 190 periods of 0.1 s per channel).
 
 ``limits_search``
-    :func:`worstcase.falsify` (linear seed, sequential LP, ≤ 400 simulations) vs. PSY-TaLiRo
-    (DualAnnealing, UniformRandom; 4 000 evaluations) driving the same limited-loop simulator
-    as its black box, in this process. Targets: our peak ≥ theirs, ≥ 100× less time.
+    :func:`worstcase.falsify` (linear seed, sequential LP, ≤ 400 simulations; the median of
+    :data:`FALSIFY_REPEATS` runs) vs. PSY-TaLiRo (DualAnnealing, UniformRandom; 4 000
+    evaluations) driving the same limited-loop simulator as its black box, in this process.
+    Targets: our peak ≥ theirs, ≥ 100× less time. The note adds each side's time per
+    simulation and the ratio with each side's time counted in its own simulations.
+``limits_falsify``
+    The falsifier alone: median time, simulations, and where the time goes (simulation,
+    adjoint gradients, LPs, the linear seed), from :attr:`worstcase.Falsification.time_split`.
 ``limits_milp``
     :func:`worstcase.certify` at dt = :data:`DT` with the falsified incumbent and a 120 s limit:
     lower, upper, gap, status. Target: gap ≤ 1 %.
@@ -36,6 +41,7 @@ if __name__ == "__main__":  # before numpy loads: both sides on one BLAS thread
 
 import argparse
 import math
+import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,7 +54,8 @@ from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu
 from tests.benchmarks.bench import BlackBox, search_scipy, search_staliro  # the issue-7 search harness, reused as is
 from worstcase import JointSet, certify, falsify, worst_peak
 
-__all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "LimitsSettings", "FULL", "QUICK", "limited_loops", "search_rows",
+__all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "FALSIFY_REPEATS", "LimitsSettings", "FULL", "QUICK", "limited_loops",
+           "search_rows", "falsify_rows",
            "milp_rows", "inactive_rows", "run", "main"]
 
 DT = 0.02
@@ -61,6 +68,9 @@ TARGET_RATIO = 100.0
 """Issue 19: falsification ≥ 100× less time than the 4 000-evaluation search."""
 TARGET_SIMULATIONS = 400
 """Issue 19: falsification within 400 simulations."""
+FALSIFY_REPEATS = 3
+"""Runs of the falsifier per loop: its time is their median (a run takes about a second, the
+black box's a few minutes, so one run would weigh a load swing of a second against minutes)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,17 +114,42 @@ def _backend(backend: str) -> tuple[object, str]:
     return search_scipy, ""
 
 
+def _timed_falsify(loop: LimitedLoop, joint: JointSet, seed: int, repeats: int):
+    """``falsify`` run ``repeats`` times: the first result, the median wall time [s]; every run must agree."""
+    runs = [falsify(loop, joint, seed=seed) for _ in range(repeats)]
+    first = runs[0]
+    if any(r.value != first.value or r.simulations != first.simulations for r in runs[1:]):
+        raise BenchmarkCheckError(f"{loop.name}: falsify is not deterministic for seed {seed}")
+    if not joint.contains(joint.stack(first.x)):
+        raise BenchmarkCheckError(f"{loop.name}: falsified point leaves the set")
+    return first, statistics.median(r.solve_time for r in runs)
+
+
+def falsify_rows(loops: dict[str, LimitedLoop], found: dict, times: dict[str, float]) -> list[Row]:
+    """Rows ``limits_falsify``: the falsifier's median time and where it goes (no baseline)."""
+    rows = []
+    for name, fal in found.items():
+        split = ", ".join(f"{k} {v:.3g} s" for k, v in fal.time_split.items())
+        per_sim = fal.time_split["simulate"] / fal.simulations
+        rows.append(Row("limits_falsify", f"{name} + diesel limits, dt={loops[name].dt:g} s: falsify", times[name],
+                        note=f"median of {FALSIFY_REPEATS} runs (all equal: deterministic); {fal.simulations} "
+                             f"simulations (≤ {TARGET_SIMULATIONS} "
+                             f"{'met' if fal.simulations <= TARGET_SIMULATIONS else 'MISSED'}), value {fal.value:.4f} Hz; "
+                             f"last run: {split}; {1e3 * per_sim:.3g} ms per simulation, total "
+                             f"{fal.solve_time / per_sim:.1f} simulation-equivalents", ours_peak=fal.value))
+    return rows
+
+
 def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSettings, backend: str = "auto",
                 progress=None) -> tuple[list[Row], dict]:
-    """Rows ``limits_search``; also returns each loop's falsification (the MILP incumbents)."""
+    """Rows ``limits_search`` and ``limits_falsify``; also returns each loop's falsification (the MILP incumbents)."""
     search, why = _backend(backend)
     lo, hi = joint.deviation_bounds()
-    rows, found = [], {}
+    rows, found, times = [], {}, {}
     for name, loop in loops.items():
-        fal = falsify(loop, joint, seed=s.seed)
-        found[name] = fal
-        if not joint.contains(joint.stack(fal.x)):
-            raise BenchmarkCheckError(f"{name}: falsified point leaves the set")
+        fal, ours_s = _timed_falsify(loop, joint, s.seed, FALSIFY_REPEATS)
+        found[name], times[name] = fal, ours_s
+        ours_sim = fal.time_split["simulate"] / fal.simulations
         for optimizer in s.optimizers:
             if progress:
                 progress(f"{name} {optimizer} {s.budget}")
@@ -122,7 +157,9 @@ def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSetting
             t0 = time.perf_counter()
             label = search(box, lo, hi, optimizer, s.budget, s.seed)
             base_s = time.perf_counter() - t0
-            ratio = base_s / fal.solve_time
+            ratio = base_s / ours_s
+            # Each side's time in its own mean simulation: the ratio without the machine's load swings.
+            normalised = (base_s / (box.sim_s / box.calls)) / (ours_s / ours_sim)
             peak_ok = fal.value >= box.best
             time_ok = ratio >= TARGET_RATIO
             note = (f"{label}{why}, seed {s.seed}, {box.calls} evaluations ({box.sim_s:.3g} s in our simulator): "
@@ -130,11 +167,13 @@ def search_rows(loops: dict[str, LimitedLoop], joint: JointSet, s: LimitsSetting
                     f"{fal.simulations} simulations (seeds {', '.join(f'{k} {v:.3f}' for k, v in fal.seed_values.items())}); "
                     f"target peak ≥ theirs {'met' if peak_ok else 'MISSED'}; target ≤ {TARGET_SIMULATIONS} "
                     f"simulations {'met' if fal.simulations <= TARGET_SIMULATIONS else 'MISSED'}; target time "
-                    f"≥{TARGET_RATIO:g}× less {'met' if time_ok else f'MISSED ({ratio / TARGET_RATIO:.2f} of it)'}")
+                    f"≥{TARGET_RATIO:g}× less {'met' if time_ok else f'MISSED ({ratio / TARGET_RATIO:.2f} of it)'}; "
+                    f"per simulation {1e3 * box.sim_s / box.calls:.3g} ms theirs, {1e3 * ours_sim:.3g} ms ours; "
+                    f"ratio in simulation-equivalents {normalised:.0f}×")
             rows.append(Row("limits_search", f"{name} + diesel limits, dt={loop.dt:g} s, {joint.n_periods}-period "
-                            f"box, {optimizer}, {s.budget} evaluations", fal.solve_time, base_s, note, fal.value,
+                            f"box, {optimizer}, {s.budget} evaluations", ours_s, base_s, note, fal.value,
                             box.best))
-    return rows, found
+    return rows + falsify_rows(loops, found, times), found
 
 
 def _milp_note(c) -> str:
