@@ -14,7 +14,9 @@ the best start it improves by sequential linear programming. Each step is
 3. one LP over the set's own inequality form (:meth:`JointSet.inequality_form`) with a box
    trust region about the current point, solved by HiGHS. The LP is built once; a step
    changes only its cost and its column bounds, and the dual simplex restarts from the last
-   basis.
+   basis. The periods after k* do not move y[k*]: their gradient is zero, every value in
+   the trust region ties, and the LP would send them to an arbitrary vertex of the tie,
+   which reshapes every later peak. They stay where they are (a zero-width trust region).
 
 A step that raises the simulated objective is taken; when the model predicted it well (ratio
 ≥ :data:`TRUST_GOOD_RATIO`) the trust region doubles. A step that does not is rejected and the
@@ -24,7 +26,8 @@ within [1/:data:`TRUST_SHRINK_MAX`, 1/:data:`TRUST_SHRINK`] of it: a step that l
 cut hard, without a simulation per halving. When the LP sees no ascent, or the trust region
 falls below ``trust_min``, the search linearises the next of the trajectory's
 ``peak_candidates`` largest peaks instead (a later peak of a growing oscillation may be raised
-where the largest cannot); when none is left it stops. The LP's points satisfy the set's
+where the largest cannot); when none is left, or after ``patience`` simulations without a new
+best, or at ``max_simulations``, it stops. The LP's points satisfy the set's
 constraints, so every iterate lies in the set (checked with :meth:`JointSet.contains`).
 Deterministic for a seed. The result is a lower bound: the simulated objective of a point of
 the set, never a worst case.
@@ -65,7 +68,9 @@ PEAK_CANDIDATES = 2
 """Local maxima of the objective's series (largest first, one period apart) whose linearisation
 the search tries in turn."""
 PATIENCE = 10
-"""Simulations without a new best after which the search stops."""
+"""Simulations without a new best after which the search stops: about one candidate's worth
+(a trust region cut from 1 to :data:`TRUST_MIN` takes between log10(1000) = 3 and log2(1000)
+≈ 10 rejected steps), so a search stops once it has spent a whole candidate's steps in vain."""
 N_RANDOM_SEEDS = 2
 """Default random start vertices besides the linear worst case. The limits move the worst case
 away from the linear one (on the paper's Integral loop a random vertex starts higher), so a
@@ -273,11 +278,8 @@ class _Search:
             g = (self._sample_gradient(r, k + 1) - self._sample_gradient(r, k)) / self.loop.dt
         else:
             g = self._sample_gradient(r, k)
-        grid = self.joint.grid
-        q = round(grid.tau / self.loop.dt)
-        lead = round(grid.t0 / grid.tau) * q
-        n_p = grid.n_periods
-        idx = np.minimum((np.arange(g.shape[1]) - lead) // q, n_p - 1)
+        n_p = self.joint.grid.n_periods
+        idx = np.minimum((np.arange(g.shape[1]) - self.lead) // round(self.joint.grid.tau / self.loop.dt), n_p - 1)
         keep = idx >= 0
         out = np.zeros(self.lp.form.n_z)
         for c, name in enumerate(self.joint.names):
@@ -285,10 +287,14 @@ class _Search:
             out[c * n_p:(c + 1) * n_p] = np.bincount(idx[keep], weights=row[keep], minlength=n_p)
         return sign * out
 
-    def _sample_gradient(self, r: LimitedResponse, k: int) -> np.ndarray:
+    @property
+    def lead(self) -> int:
+        """Samples before the set's first period."""
         grid = self.joint.grid
-        lead = round(grid.t0 / grid.tau) * round(grid.tau / self.loop.dt)
-        return self.timed("gradient", sample_gradient, self.loop, r, self.output, k, 0, lead)
+        return round(grid.t0 / grid.tau) * round(grid.tau / self.loop.dt)
+
+    def _sample_gradient(self, r: LimitedResponse, k: int) -> np.ndarray:
+        return self.timed("gradient", sample_gradient, self.loop, r, self.output, k, 0, self.lead)
 
     def solve(self, cost: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """:meth:`_SetLP.solve`, timed."""
@@ -359,6 +365,9 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         Move to the next peak candidate once the trust region falls below this fraction.
     peak_candidates : int
         Peaks of the current trajectory whose linearisation is tried in turn (>= 1).
+    patience : int or None
+        Stop after this many simulations without a new best (>= 1; :data:`PATIENCE`); None:
+        only the candidates and ``max_simulations`` stop the search.
 
     Returns
     -------
