@@ -1,10 +1,13 @@
 """Report section of a campaign whose plant has limits: the linear and the limited worst case side by side.
 
-A worst-case row of a limited plant (``results.csv`` with ``df_max_lower`` or ``peak_lower``,
-see :mod:`campaigns.kinds.limits`) brackets the worst peak between a falsified lower bound and
-the MILP's proved upper bound. The section shows, per source and loop, the linear worst case
-of the same loop without limits beside the lower bound, the upper bound, the gap and the
-status: ``certified`` or ``lower bound only``. It never calls a lower bound a worst case.
+A worst-case row of a limited plant (``results.csv`` with ``<stem>_lower`` and ``<stem>_upper``:
+``df_max`` for the peak |Δf|, ``df_nadir`` and ``rocof_max`` for the registry's other peak-type
+objectives, ``peak`` or the objective's name for an input's set; see
+:mod:`campaigns.kinds.limits`) brackets the worst case, in the maximised sense (a nadir as its
+depth), between a falsified lower bound and the MILP's proved upper bound. The section shows,
+per bounded quantity, source and loop, the linear worst case of the same loop without limits
+beside the lower bound, the upper bound, the gap and the status: ``certified`` or ``lower bound
+only``. It never calls a lower bound a worst case.
 
 Each row's stored trajectory (``traces/<scenario>.csv``: ``<controller>:df``, ``:df_linear``,
 the disturbances and ``:active:<type>(<signal>)``) is drawn with the samples where each limit
