@@ -111,3 +111,13 @@ def test_a_rocof_row_is_bracketed_in_its_own_columns_and_unit(rocof_report):
         assert header in text
     assert f"the worst RoCoF max |Δf(t_k+1) − Δf(t_k)|/dt {'lies in' if pd.notna(row['rocof_max_upper']) else 'is at least'}" \
         f" {'[' if pd.notna(row['rocof_max_upper']) else ''}{row['rocof_max_lower']:.4g}" in text
+
+
+def test_the_headline_of_a_rocof_sweep_brackets_it_in_hz_per_s(rocof_report):
+    html, results, _ = rocof_report
+    head = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html[:html.index('id="limits"')]))
+    row = results.iloc[0]
+    bracket = (f"lies in [{row['rocof_max_lower']:.4g}, {row['rocof_max_upper']:.4g}] Hz/s"
+               if pd.notna(row["rocof_max_upper"]) else f"is at least {row['rocof_max_lower']:.4g} Hz/s (no MILP bound)")
+    assert f"Integral: with limits the worst RoCoF max |Δf(t_k+1) − Δf(t_k)|/dt {bracket}" in head
+    assert f", {row['status']}, at " in head and "no worst case or peak was recorded" not in head
