@@ -197,6 +197,11 @@ class _SetLP:
         h.run()
         status = h.getModelStatus()
         if status != highspy.HighsModelStatus.kOptimal:
+            # The tight tolerances can stall from a warm basis (worstcase.linear): once more from scratch.
+            h.clearSolver()
+            h.run()
+            status = h.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:
             raise SolverError(f"falsify: LP status={h.modelStatusToString(status)!r}")
         return np.clip(np.array(h.getSolution().col_value), self.form.lo, self.form.hi)
 
