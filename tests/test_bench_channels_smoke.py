@@ -36,7 +36,9 @@ def test_sections_and_csv(bench, rows, tmp_path):
             assert r.ours_s > 0 and r.baseline_s > 0 and math.isfinite(r.ratio)
     for r in rows:
         if r.benchmark in ("budget", "exact"):
-            assert "HIGHS optimal" in r.note
+            assert "HIGHS optimal" in r.note  # the default ("auto") settings: HiGHS, uncapped, closed
+    table = bench.format_exponents(rows)
+    assert [line.split(" | ")[0] for line in table.splitlines()[2:]] == ["| states", "| channels", "| periods"]
     path = bench.write_csv(rows, tmp_path / "bench_channels.csv")
     with open(path) as fh:
         header = next(csv.reader(fh))
@@ -48,3 +50,4 @@ def test_exact_rows_match_brute_force(rows):
     for r in (r for r in rows if r.benchmark == "exact"):
         rel = float(r.note.split("(rel ")[1].split(")")[0])
         assert rel <= 1e-6  # HiGHS vertices at 1e-7 absolute tolerances on values ~0.01: 1e-6 relative
+        assert float(r.note.split("relative gap ")[1]) <= 1e-6  # the benchmark's GAP, closed by default

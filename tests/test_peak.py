@@ -199,6 +199,31 @@ def test_coupled_set_closes_exactly_with_highs(loop):
         worst_peak(loop, joint, lp_budget=0)
 
 
+def test_auto_settings_close_time_varying_tv_sets(loop):
+    # Time-varying boxes with a TV budget lie outside the per-row Lagrangian: "auto" gives them
+    # HiGHS without an LP cap, and the value must equal an LP at every sample and sign (scipy's
+    # HiGHS, an independent solve of the same inequality form; 1e-6: its 1e-7 absolute tolerances
+    # on values ~0.01). The paper's constant-box TV set keeps Clarabel and the 80-LP cap.
+    from scipy.optimize import linprog
+
+    from worstcase.peak import LP_BUDGET, lp_budget_for, lp_solver_for
+
+    grid = PeriodGrid(1.0, 2.0, 0.1)
+    widths = 0.01 * np.linspace(0.3, 1.0, grid.n_periods)
+    joint = JointSet(tuple(BudgetSet(nm, grid, 0.0, tuple(-widths), tuple(widths), total_variation=0.02)
+                           for nm in ("dP_pv", "dP_L")))
+    assert (lp_solver_for(joint), lp_budget_for(joint)) == ("HIGHS", None)
+    paper_tv = _box(grid, total_variation=0.1)
+    assert (lp_solver_for(paper_tv), lp_budget_for(paper_tv)) == ("CLARABEL", LP_BUDGET)
+    wc = worst_peak(loop, joint, gap_rtol=1e-9)
+    assert wc.solver == "HIGHS" and wc.status == "optimal" and wc.gap <= 1e-9 * wc.value + 1e-12
+    form = joint.inequality_form()
+    pad = np.zeros(form.n_z - form.n_x)
+    brute = max(-linprog(-sg * np.concatenate([r, pad]), form.G, form.h, bounds=list(zip(form.lo, form.hi)),
+                         method="highs").fun for r in pulse_response(loop, joint).matrix for sg in (1.0, -1.0))
+    assert wc.value == pytest.approx(brute, rel=1e-6)
+
+
 def test_period_shift_maps_per_period_rows():
     # |x_1,t + x_2,t| ≤ 0.05 on 4 periods: rows 0..3 (upper), 4..7 (lower). Moving a multiplier one
     # period later sends row t to t + 1 within each side; the last period's has no image and drops.

@@ -47,7 +47,8 @@ from .sets import JointSet, PeriodGrid
 
 __all__ = ["WorstCase", "VerificationError", "worst_case", "worst_peak", "worst_nadir", "worst_rocof",
            "worst_functional", "maximize_rows", "RowMaximum", "OBJECTIVES", "GAP_RTOL", "LP_BUDGET",
-           "lp_solver_for", "output_names", "PeriodShift"]
+           "lp_solver_for", "lp_budget_for", "needs_many_lps", "output_names",
+           "PeriodShift"]
 
 OBJECTIVES = ("peak", "nadir", "rocof")
 """The peak-type objectives of :func:`worst_peak`, :func:`worst_nadir`, :func:`worst_rocof`
@@ -169,10 +170,11 @@ class WorstCase:
 
 
 LP_BUDGET = 80
-"""Default cap on LPs per search (one LP takes 5-20 ms at 2×190 periods). When it is reached the search stops with the best value found
-(attained and re-simulated) and the largest open bound as certificate, status ``gap_limited``:
-the gap is reported, never hidden. TV sets close after 2-3 LPs (per-row Lagrangian bounds);
-the Table 3 ramp set of test 1 with the Integral loop needs 70."""
+"""Cap on LPs per search that ``lp_budget="auto"`` gives the sets the Clarabel search closes in a
+few LPs (one LP takes 5-20 ms at 2×190 periods; see :func:`lp_budget_for`). When it is reached the
+search stops with the best value found (attained and re-simulated) and the largest open bound as
+certificate, status ``gap_limited``: the gap is reported, never hidden. TV sets within the per-row
+Lagrangian close after 2-3 LPs; the Table 3 ramp set of test 1 with the Integral loop needs 70."""
 
 GAP_RTOL = 1e-4
 """Default optimality gap of the LP search: rows whose bound is within this relative
@@ -351,20 +353,51 @@ def _chunk_rows(joint: JointSet) -> int:
     return max(1, _CHUNK_FLOATS // max(joint.size, 1))
 
 
+def needs_many_lps(joint: JointSet) -> bool:
+    """Whether the LP search over ``joint`` certifies its rows by LP multipliers alone, a few
+    rows per LP: sets coupled across channels (``A x ≤ b``), and total-variation sets outside
+    the per-row Lagrangian (:func:`~worstcase._lagrange.tv_lagrangian_applies`: time-varying
+    boxes or forecast, or a ramp on any channel). Time-varying boxes with a TV budget on 2 × 190
+    periods need 373 LPs to close a 1e-6 gap; the paper's ramp and TV sets need 1-70."""
+    if joint.A is not None:
+        return True
+    return (any(ch.total_variation is not None for ch in joint.channels)
+            and not all(tv_lagrangian_applies(ch) for ch in joint.channels))
+
+
 def lp_solver_for(joint: JointSet, lp_solver: str = "auto") -> str:
     """The LP backend a search over ``joint`` uses: ``lp_solver`` itself, or for ``"auto"``
-    HiGHS on sets coupled across channels (``A x ≤ b``: many LPs of one model, which the
-    warm-started simplex re-solves 8× faster than Clarabel) and Clarabel otherwise (the
-    paper's ramp and TV sets, whose few LPs are certified tightly by interior-point duals)."""
+    HiGHS on the sets of :func:`needs_many_lps` (many LPs of one model, which the warm-started
+    simplex re-solves 8× faster than Clarabel) and Clarabel otherwise (the paper's ramp and TV
+    sets, whose few LPs are certified tightly by interior-point duals)."""
     if lp_solver == "auto":
-        return "HIGHS" if joint.A is not None else "CLARABEL"
+        return "HIGHS" if needs_many_lps(joint) else "CLARABEL"
     if lp_solver not in LP_SOLVERS:
         raise ValueError(f"lp_solver={lp_solver!r} must be 'auto' or one of {list(LP_SOLVERS)}")
     return lp_solver
 
 
+def lp_budget_for(joint: JointSet, lp_budget: int | None | str = "auto") -> int | None:
+    """The LP cap of a search over ``joint``: ``lp_budget`` itself (an integer ≥ 1, or ``None``:
+    no cap), or for ``"auto"`` no cap on the sets of :func:`needs_many_lps` (they close only
+    uncapped: with 80 LPs a 2 × 190-period TV set with time-varying boxes stopped at a 7 % gap)
+    and :data:`LP_BUDGET` otherwise.
+
+    Raises
+    ------
+    ValueError
+        Any other ``lp_budget``.
+    """
+    if lp_budget == "auto":
+        return None if needs_many_lps(joint) else LP_BUDGET
+    if not (lp_budget is None or (isinstance(lp_budget, int) and not isinstance(lp_budget, bool)
+                                  and lp_budget >= 1)):
+        raise ValueError(f"maximize_rows: lp_budget={lp_budget!r} must be 'auto', an integer >= 1 or None")
+    return lp_budget
+
+
 def maximize_rows(joint: JointSet, rows, method: str = "auto", gap_rtol: float = GAP_RTOL,
-                  lp_budget: int | None = LP_BUDGET, lp_solver: str = "auto") -> RowMaximum:
+                  lp_budget: int | None | str = "auto", lp_solver: str = "auto") -> RowMaximum:
     """max over rows r of max_{x ∈ joint} r·x, exact and certified.
 
     Parameters
@@ -378,16 +411,14 @@ def maximize_rows(joint: JointSet, rows, method: str = "auto", gap_rtol: float =
     gap_rtol : float
         Relative optimality gap at which the LP search stops (the certificate is then within
         this of the value); the closed form is exact.
-    lp_budget : int or None
+    lp_budget : int, None or "auto"
         Most LPs one search may solve (then status ``gap_limited``, the gap in the bound);
         ``None``: no cap, the search runs until no open row's bound exceeds the best value
-        by more than the gap.
+        by more than the gap; ``"auto"``: see :func:`lp_budget_for`.
     lp_solver : str
         ``"auto"`` (see :func:`lp_solver_for`), ``"CLARABEL"`` or ``"HIGHS"``.
     """
-    if not (lp_budget is None or (isinstance(lp_budget, int) and not isinstance(lp_budget, bool)
-                                  and lp_budget >= 1)):
-        raise ValueError(f"maximize_rows: lp_budget={lp_budget!r} must be an integer >= 1 or None")
+    lp_budget = lp_budget_for(joint, lp_budget)
     if not (0 <= gap_rtol < 1):
         raise ValueError(f"maximize_rows: gap_rtol={gap_rtol!r} must be in [0, 1)")
     start = time.perf_counter()
@@ -777,7 +808,7 @@ def output_names(loop: ClosedLoop, output: str | Sequence[str]) -> tuple[str, ..
 
 def worst_case(loop: ClosedLoop, joint: JointSet, objective_name: str = "peak",
                output: str | Sequence[str] = "df", horizon: float | None = None, method: str = "auto",
-               gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET, lp_solver: str = "auto") -> WorstCase:
+               gap_rtol: float = GAP_RTOL, lp_budget: int | None | str = "auto", lp_solver: str = "auto") -> WorstCase:
     """Exact, certified worst case of a registered peak-type objective (``"peak"``, ``"nadir"``,
     ``"rocof"``; see :mod:`worstcase.objectives`) of ``output`` over the set, t in
     (t0, horizon] (default: the grid's horizon), re-simulated and checked to 1e-6 relative.
@@ -817,7 +848,7 @@ def _worst_over(obj: Objective, results: list[WorstCase]) -> WorstCase:
 
 
 def worst_peak(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
-               method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+               method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None | str = "auto",
                lp_solver: str = "auto") -> WorstCase:
     """Worst peak |y(t)| over the set, t in (t0, horizon] (default: the grid's horizon).
 
@@ -828,21 +859,21 @@ def worst_peak(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = 
 
 
 def worst_nadir(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None | str = "auto",
                 lp_solver: str = "auto") -> WorstCase:
     """Lowest y(t) over the set (the frequency nadir); ``value`` and ``bound`` are minima (≤ 0 typically)."""
     return worst_case(loop, joint, "nadir", output, horizon, method, gap_rtol, lp_budget, lp_solver)
 
 
 def worst_rocof(loop: ClosedLoop, joint: JointSet, output: str | Sequence[str] = "df", horizon: float | None = None,
-                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None | str = "auto",
                 lp_solver: str = "auto") -> WorstCase:
     """Worst rate of change max |y(t_{k+1}) − y(t_k)|/dt over the set [output unit/s]."""
     return worst_case(loop, joint, "rocof", output, horizon, method, gap_rtol, lp_budget, lp_solver)
 
 
 def worst_functional(loop: ClosedLoop, joint: JointSet, t: float, output: str = "df", weight: float = 1.0,
-                     method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None = LP_BUDGET,
+                     method: str = "auto", gap_rtol: float = GAP_RTOL, lp_budget: int | None | str = "auto",
                      lp_solver: str = "auto") -> WorstCase:
     """Worst value of the linear functional weight·y(t) at one time t (t0 < t) [output unit]."""
     _check_loop(loop, "worst_functional")

@@ -16,11 +16,15 @@ fresh loop per run: step responses, bounds, search and re-simulation check inclu
     Closed-form time vs. states, channels and periods, with the fitted log-log exponent.
 ``budget``
     A per-period budget across all channels (|Σ_c x_c,t| ≤ 0.02 p.u.), 500 states × 50
-    channels, HiGHS bound-and-prune to a gap ≤ 1e-6 (no LP cap); target ≤ 60 s, ≤ 2 GB.
+    channels, bound-and-prune to a gap ≤ 1e-6 with the default LP settings (``"auto"``: HiGHS,
+    no LP cap, see :func:`worstcase.peak.lp_budget_for`); target ≤ 60 s, ≤ 2 GB.
 ``exact``
     Item 6: the same budget on 50 states × 2 channels, and time-varying boxes with a TV budget,
-    against the brute force "an LP at every sample and sign with HiGHS" (scipy linprog): values
-    agree to 1e-6, the engine's gap ≤ 1e-6, and its time is at most the brute force's.
+    with the default LP settings, against the brute force "an LP at every sample and sign with
+    HiGHS" (scipy linprog): values agree to 1e-6, the engine's gap ≤ 1e-6 and no row
+    ``gap_limited``, and its time is at most the brute force's.
+
+After the table, the fitted growth exponents (time ~ size^e) in states, channels and periods.
 
 Peak memory is this process's VmHWM [MB] after each row (each heavy row runs first in a fresh
 process). Writes ``DIR/bench_channels.csv`` (default ``wc-out/paper``) with the columns
@@ -54,7 +58,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-__all__ = ["Row", "random_loop", "box_channels", "closed_rows", "growth_rows", "budget_row", "exact_rows", "main"]
+__all__ = ["Row", "random_loop", "box_channels", "closed_rows", "growth_rows", "budget_row", "exact_rows",
+           "format_table", "format_exponents", "main"]
 
 DT, TAU, T0 = 0.01, 0.1, 1.0
 """Sample time [s], period [s] and grid start [s] of every case (190 periods to 20 s)."""
@@ -172,8 +177,7 @@ def budget_row(n_states: int, n_channels: int, n_periods: int) -> list[Row]:
     from worstcase.couplings import SumLimit
 
     names = tuple(f"w{i}" for i in range(n_channels))
-    secs, wc, loop = _timed_worst(n_states, n_channels, n_periods, (SumLimit(names, -BUDGET, BUDGET),),
-                                  lp_budget=None, gap_rtol=GAP)
+    secs, wc, loop = _timed_worst(n_states, n_channels, n_periods, (SumLimit(names, -BUDGET, BUDGET),), gap_rtol=GAP)
     rel = wc.gap / abs(wc.value)
     return [Row("budget", f"{n_states} states x {n_channels} ch, {n_periods} periods", secs,
                 _one_simulation(loop, wc), f"{wc.solver} {wc.status}, {wc.n_solved} LPs, relative gap {rel:.2g}; "
@@ -217,7 +221,7 @@ def exact_rows(n_periods: int) -> list[Row]:
         joint.feasibility()
         loop = random_loop(50, 2)
         t0 = time.perf_counter()
-        wc = worst_peak(loop, joint, "y0", lp_budget=None, gap_rtol=GAP, lp_solver="HIGHS")
+        wc = worst_peak(loop, joint, "y0", gap_rtol=GAP)  # default LP backend and cap ("auto")
         ours = time.perf_counter() - t0
         brute_s, brute = _brute_force(loop, joint, "y0")
         rows.append(Row("exact", name, ours, brute_s,
@@ -265,6 +269,17 @@ def format_table(rows: Sequence[Row]) -> str:
     return "\n".join(lines)
 
 
+def format_exponents(rows: Sequence[Row]) -> str:
+    """The fitted log-log growth exponents of the ``growth_*`` sections as a table."""
+    lines = ["| growth in | exponent e (time ~ size^e) | sizes |", "|---|---|---|"]
+    for r in rows:
+        if r.case == "fit":
+            what, rest = r.note.removeprefix("time ~ ").split("^", 1)
+            exponent, sizes = rest.split(" over ", 1)
+            lines.append(f"| {what} | {exponent} | {sizes} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
@@ -273,6 +288,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rows = run(args.quick)
     print(format_table(rows))
+    print()
+    print(format_exponents(rows))
     print(f"wrote {write_csv(rows, args.out / 'bench_channels.csv')}")
     return 0
 
