@@ -655,27 +655,55 @@ class PeriodShift:
         return out
 
 
+SHIFT_FIRST_STEPS = 4
+"""Periods bounded at once by the first batch of a :func:`_close_shifted` walk; each further batch
+doubles (one row extraction and one product per batch instead of one per period)."""
+
+
 def _close_shifted(form, shift: PeriodShift, src, ub: np.ndarray, open_rows: np.ndarray, i: int, y: np.ndarray,
                    threshold: float) -> None:
     """Bound the open rows whole periods after and before the solved row ``i`` by its moved
-    multipliers (:class:`PeriodShift`), walking while each step closes its row."""
+    multipliers (:class:`PeriodShift`), walking while each step closes its row. The steps are
+    bounded in batches of growing size; a batch may tighten rows past the walk's end (valid
+    bounds all), but only the walk closes rows."""
     pr = src.pr
     block, p = pr.n_rows, pr.period
     first, last = (i // block) * block, (i // block + 1) * block
     for step in (1, -1):
-        d, y_d = 0, y
+        y_d, d, size = y, 0, SHIFT_FIRST_STEPS
         while True:
-            d += step
-            j = i + d * p
-            if not first <= j < last:
+            js = i + step * p * np.arange(d + 1, d + size + 1)
+            js = js[(js >= first) & (js < last)]
+            if not js.size:
                 break
-            y_d = shift.moved(y_d, step)
-            if not open_rows[j]:
-                continue
-            ub[j] = min(ub[j], float(_dual_bounds(form, src.take(np.array([j])), y_d)[0]))
-            if ub[j] > threshold:
+            ys = []
+            for _ in js:
+                y_d = shift.moved(y_d, step)
+                ys.append(y_d)
+            d += js.size
+            bounds = _dual_bounds_each(form, src.take(js), np.array(ys))
+            ub[js] = np.minimum(ub[js], bounds)
+            beyond = open_rows[js] & (ub[js] > threshold)
+            if beyond.any():
+                stop = int(np.argmax(beyond))
+                open_rows[js[:stop]] = False
                 break
-            open_rows[j] = False
+            open_rows[js] = False
+            size *= 2
+
+
+def _dual_bounds_each(form, rows: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """:func:`_dual_bounds` of row k at its own multipliers ``ys[k]`` (shape (rows, len(h)));
+    ``rows`` is overwritten."""
+    ys = np.maximum(ys, 0.0)
+    g = (form.G.T @ ys.T).T
+    nx = form.n_x
+    lo, hi = form.lo, form.hi
+    aux = -g[:, nx:]
+    r = np.subtract(rows, g[:, :nx], out=rows)
+    b = (ys @ form.h + np.sum(np.maximum(aux * lo[nx:], aux * hi[nx:]), axis=1)
+         + r @ ((lo[:nx] + hi[:nx]) / 2) + np.abs(r, out=r) @ ((hi[:nx] - lo[:nx]) / 2))
+    return b + 1e-9 * (np.abs(b) + 1.0)  # floating-point slack of the sums above
 
 
 def _tv_seeds(joint: JointSet, form, y: np.ndarray) -> dict[int, list]:
