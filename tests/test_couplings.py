@@ -82,3 +82,51 @@ def test_coupled_set_is_a_joint_set_with_named_rows():
     assert isinstance(joint, JointSet)
     assert joint.A.shape == (4 + 2 * 4, 12)
     assert joint.contains(np.zeros(12)) and not joint.contains(np.full(12, 0.3))  # Σ = 0.9 > 0.6
+
+
+def _band_and_pairs(k, seed, spread=0.15, n=3):
+    # Boxes of different, time-varying widths, so that the band's bounds L_t and min hi_t vary.
+    rng = np.random.default_rng(seed)
+    grid = PeriodGrid(0.0, 0.1 * n, 0.1)
+    chans = [BudgetSet(f"pv{i}", grid, 0.0, tuple(-rng.uniform(0.1, 0.5, n)), tuple(rng.uniform(0.1, 0.5, n)))
+             for i in range(k)]
+    names = tuple(ch.name for ch in chans)
+    together = MoveTogether(names, spread)
+    band = coupled(chans, [SumLimit(names[:2], upper=0.3), together])
+    A, b = together.rows(names, n)
+    sA, sb = SumLimit(names[:2], upper=0.3).rows(names, n)
+    pairs = JointSet(tuple(chans), np.vstack([sA, A]), np.concatenate([sb, b]))
+    return band, pairs, rng
+
+
+@pytest.mark.parametrize("k", [4, 6])
+def test_move_together_band_equals_the_pairs(k):
+    # The band (2k rows, one auxiliary per period) and the k(k-1) pair rows are the same set:
+    # equal LP maxima over random objectives (both Clarabel at 1e-10 tolerances: 1e-7 relative)
+    # and equal membership of random points.
+    band, pairs, rng = _band_and_pairs(k, seed=k)
+    n = band.n_periods
+    assert band.n_aux == n and band.A.shape == (n + 2 * k * n, k * n + n)
+    assert pairs.A.shape[0] == n + k * (k - 1) * n
+    for _ in range(5):
+        c = rng.standard_normal(band.size)
+        assert maximize_lp(band, c).value == pytest.approx(maximize_lp(pairs, c).value, rel=1e-7, abs=1e-9)
+    lo, hi = band.deviation_bounds()
+    inside = 0
+    for _ in range(200):
+        # Near the band: a common level per period plus a spread of up to 0.18 (> 0.15).
+        x = np.clip(np.tile(rng.uniform(-0.1, 0.1, n), k) + rng.uniform(0.0, 0.18, band.size), lo, hi)
+        assert band.contains(x) == pairs.contains(x)
+        inside += pairs.contains(x)
+    assert 0 < inside < 200  # both answers occur: the test can fail
+    scaled = band.scaled(0.5)
+    x = np.zeros(band.size)
+    x[:n] = 0.6 * band.channels[0].deviation_bounds()[1]  # channel 0 alone: spread 0.6·hi vs 0.075
+    assert scaled.contains(0.5 * x) == pairs.scaled(0.5).contains(0.5 * x)
+
+
+def test_move_together_few_channels_keep_the_pair_rows():
+    # k ≤ 3: the pairs (k(k-1) ≤ 2k rows per period) and no auxiliaries.
+    joint = coupled(_channels(), [MoveTogether(NAMES, 0.1)])
+    assert joint.n_aux == 0 and joint.A.shape == (6 * 4, 12)
+

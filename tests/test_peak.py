@@ -239,6 +239,21 @@ def test_period_shift_maps_per_period_rows():
     np.testing.assert_array_equal(shift.moved(y, -1), [2, 3, 4, 0, 6, 7, 8, 0])
 
 
+def test_period_shift_moves_the_band_auxiliaries():
+    # MoveTogether over 4 channels on 3 periods: a band of 2·4 blocks of 3 rows on the deviations
+    # and one auxiliary per period (the last 3 columns). Constant boxes give every period the
+    # same right-hand side, so each block's row t moves to t + 1, the last period's drops.
+    from worstcase import MoveTogether, PeriodShift, coupled
+
+    grid = PeriodGrid(1.0, 1.3, 0.1)
+    names = ("a", "b", "c", "d")
+    joint = coupled([BudgetSet(nm, grid, 0.0, -0.1, 0.1) for nm in names], [MoveTogether(names, 0.05)])
+    form = joint.inequality_form()
+    assert form.n_z == 4 * 3 + 3
+    shift = PeriodShift(form, joint.n_periods)
+    np.testing.assert_array_equal(shift.later, np.ravel([[3 * j + 1, 3 * j + 2, -1] for j in range(8)]))
+
+
 @pytest.mark.parametrize("entry", ["worst_case", "worst_functional", "pulse_response", "worst_energy"])
 def test_a_plain_state_space_is_refused_by_name(entry, loop):
     import control as ct

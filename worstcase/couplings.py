@@ -6,7 +6,8 @@ channels together by name, on their deviations ``x_c = P_c − P_c,f`` [p.u.] fr
 * :class:`SumLimit` — the summed deviation of some channels within ``[lower, upper]``, per
   period ("the total load change stays below X at every instant") or over the whole grid;
 * :class:`MoveTogether` — the deviations of some channels within ``spread`` of each other at
-  every period ("PV plants under one cloud move together").
+  every period ("PV plants under one cloud move together"), with one auxiliary per period
+  when that takes fewer rows than the pairs.
 
 :func:`coupled` stacks the rows of any number of couplings into one :class:`JointSet`. A
 coupling naming a channel that is not in the set raises :class:`SetDefinitionError` naming
@@ -25,7 +26,7 @@ import numpy as np
 from ._set_errors import SetDefinitionError
 from .sets import BudgetSet, JointSet
 
-__all__ = ["Coupling", "SumLimit", "MoveTogether", "coupled"]
+__all__ = ["Coupling", "CouplingRows", "SumLimit", "MoveTogether", "coupled"]
 
 
 def _names(owner: str, channels: object) -> tuple[str, ...]:
@@ -48,10 +49,33 @@ def _finite_or_none(owner: str, key: str, value: object) -> float | None:
     return float(value)
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class CouplingRows:
+    """A coupling's rows ``A_x x + A_w w ≤ b`` with its own auxiliaries ``0 ≤ w ≤ w_upper``.
+
+    Attributes
+    ----------
+    A_x : numpy.ndarray
+        Shape (m, n_channels · n_periods), on the stacked deviations [p.u. coefficients].
+    b : numpy.ndarray
+        Shape (m,) [p.u.].
+    A_w : numpy.ndarray
+        Shape (m, n_aux) (n_aux may be 0).
+    w_upper : numpy.ndarray
+        Shape (n_aux,), upper bounds of the auxiliaries [p.u.].
+    """
+
+    A_x: np.ndarray
+    b: np.ndarray
+    A_w: np.ndarray
+    w_upper: np.ndarray
+
+
 class Coupling:
     """A linear coupling across named channels: ``rows(names, n_periods)`` gives its ``(A, b)``.
 
-    Subclasses are frozen dataclasses with a ``channels`` field (the names they couple)."""
+    Subclasses are frozen dataclasses with a ``channels`` field (the names they couple); one
+    whose rows are fewer with auxiliaries overrides :meth:`formulation`."""
 
     __slots__ = ()
     channels: tuple[str, ...]
@@ -59,6 +83,11 @@ class Coupling:
     def rows(self, names: tuple[str, ...], n_periods: int) -> tuple[np.ndarray, np.ndarray]:
         """Rows ``A x ≤ b`` over the stacked deviations of the channels ``names`` (in that order)."""
         raise NotImplementedError(f"{type(self).__name__}.rows")
+
+    def formulation(self, joint: JointSet) -> CouplingRows:
+        """The rows :func:`coupled` adds to ``joint``: :meth:`rows`, without auxiliaries."""
+        A, b = self.rows(joint.names, joint.n_periods)
+        return CouplingRows(A, b, np.zeros((A.shape[0], 0)), np.zeros(0))
 
     def _columns(self, names: tuple[str, ...]) -> list[int]:
         """Position of each named channel in ``names``; an unknown name is a one-line error."""
@@ -137,7 +166,11 @@ class MoveTogether(Coupling):
 
     Notes
     -----
-    k channels give k (k − 1) rows per period (each pair, both signs).
+    :meth:`rows` gives the k (k − 1) rows per period of the pairs (both signs). With k ≥ 4
+    channels :meth:`formulation` gives the same set in 2k rows and one auxiliary per period:
+    the channels lie in a band [m_t, m_t + spread], m_t = L_t + w_t, w_t ≥ 0 with
+    L_t = max_c lo_c,t − spread (lo: the box's lower deviation). Exact: for x in the set,
+    m_t = max_c x_c,t − spread lies in [L_t, min_c hi_c,t], so 0 ≤ w_t ≤ min_c hi_c,t − L_t.
     """
 
     channels: tuple[str, ...]
@@ -165,6 +198,28 @@ class MoveTogether(Coupling):
             A[up + n_periods, a * n_periods + t], A[up + n_periods, b * n_periods + t] = -1.0, 1.0
         return A, np.full(A.shape[0], self.spread)
 
+    def formulation(self, joint: JointSet) -> CouplingRows:
+        """The pairs' rows for k ≤ 3 channels (no more rows than the band's 2k), else the band."""
+        cols = self._columns(joint.names)
+        k, n = len(cols), joint.n_periods
+        if k * (k - 1) <= 2 * k:
+            return Coupling.formulation(self, joint)
+        lo, hi = joint.deviation_bounds()
+        idx = np.array(cols)[:, None] * n + np.arange(n)[None, :]  # (k, n) columns of the channels
+        floor = np.max(lo[idx], axis=0) - self.spread  # L_t
+        t = np.arange(n)
+        A_x = np.zeros((2 * k * n, joint.size))
+        A_w = np.zeros((2 * k * n, n))
+        for j in range(k):
+            below, above = 2 * j * n + t, (2 * j + 1) * n + t
+            # L_t + w_t − x_c,t ≤ 0, then x_c,t − w_t ≤ L_t + spread.
+            A_x[below, idx[j]], A_w[below, t] = -1.0, 1.0
+            A_x[above, idx[j]], A_w[above, t] = 1.0, -1.0
+        b = np.concatenate([np.tile(-floor, k), np.tile(floor + self.spread, k)]).reshape(2, k, n)
+        b = b.transpose(1, 0, 2).reshape(-1)  # per channel: its n "below" rows, then its n "above"
+        # Every deviation box holds 0 (the forecast lies in its box), so min hi − L ≥ spread ≥ 0.
+        return CouplingRows(A_x, b, A_w, np.min(hi[idx], axis=0) - floor)
+
 
 def coupled(channels: Sequence[BudgetSet] | BudgetSet, couplings: Sequence[Coupling] = ()) -> JointSet:
     """The joint set of ``channels`` (each with its own set) under the named ``couplings``.
@@ -189,7 +244,18 @@ def coupled(channels: Sequence[BudgetSet] | BudgetSet, couplings: Sequence[Coupl
     for i, cp in enumerate(couplings):
         if not isinstance(cp, Coupling):
             raise SetDefinitionError(f"coupled: couplings[{i}]={cp!r} must be a Coupling (SumLimit, MoveTogether)")
-        parts.append(cp.rows(joint.names, joint.n_periods))
+        parts.append(cp.formulation(joint))
     if not parts:
         return joint
-    return JointSet(joint.channels, np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts]))
+    n_aux = sum(p.w_upper.size for p in parts)
+    if not n_aux:
+        return JointSet(joint.channels, np.vstack([p.A_x for p in parts]), np.concatenate([p.b for p in parts]))
+    # Each coupling's auxiliaries get their own columns after the deviations.
+    A = np.zeros((sum(p.b.size for p in parts), joint.size + n_aux))
+    row, col = 0, joint.size
+    for p in parts:
+        A[row:row + p.b.size, :joint.size] = p.A_x
+        A[row:row + p.b.size, col:col + p.w_upper.size] = p.A_w
+        row, col = row + p.b.size, col + p.w_upper.size
+    return JointSet(joint.channels, A, np.concatenate([p.b for p in parts]),
+                    np.concatenate([p.w_upper for p in parts]))

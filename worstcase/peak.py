@@ -618,14 +618,17 @@ class PeriodShift:
     decayed oldest period). When a constraint row moved one period later is again a row of
     ``G z ≤ h`` with the same right-hand side (per-period couplings, boxes, ramps), the LP's
     multipliers moved the same way are nearly optimal for the later row; rows without an
-    image lose their multiplier (any y ≥ 0 is valid, so every bound stays certified)."""
+    image lose their multiplier (any y ≥ 0 is valid, so every bound stays certified). The LP's
+    columns must come in blocks of one per period (the deviations of each channel, and
+    auxiliaries per period such as TV magnitudes or a :class:`~worstcase.couplings.MoveTogether`
+    band); otherwise nothing moves."""
 
     def __init__(self, form, n_periods: int) -> None:
         G = form.G.tocsr()
         n = n_periods
         self.n_rows = G.shape[0]
         self.later = np.full(self.n_rows, -1)
-        if form.n_z != form.n_x:  # auxiliaries (TV) have no period structure here
+        if form.n_z % n:  # columns in blocks of one per period: deviations, TV magnitudes, bands
             return
         keys = {}
         rows = []

@@ -627,17 +627,23 @@ class JointSet:
     """Joint uncertainty set of several channels over the stacked deviation vector.
 
     ``x = [x_ch0; x_ch1; ...]`` [p.u.] lies in the set when every block lies in its
-    channel's :class:`BudgetSet` and ``A x <= b``. Equality is identity (``eq=False``):
-    the arrays ``A``, ``b`` have no single truth value.
+    channel's :class:`BudgetSet` and ``A x <= b`` — with auxiliaries, when some ``w`` with
+    ``0 <= w <= aux_upper`` gives ``A [x; w] <= b`` (a coupling such as
+    :class:`~worstcase.couplings.MoveTogether` then needs O(channels) rows per period instead
+    of one per pair). Equality is identity (``eq=False``): the arrays ``A``, ``b`` have no
+    single truth value.
 
     Parameters
     ----------
     channels : tuple of BudgetSet
         At least one channel; all on the same :class:`PeriodGrid`, names unique.
     A : numpy.ndarray or None
-        Coupling matrix, shape ``(m, n_channels * n_periods)`` [p.u. coefficients].
+        Coupling matrix, shape ``(m, n_channels * n_periods + n_aux)`` [p.u. coefficients].
     b : numpy.ndarray or None
         Right-hand side, shape ``(m,)``; given together with ``A``.
+    aux_upper : numpy.ndarray or None
+        Upper bounds [p.u.] of the ``n_aux`` nonnegative auxiliaries ``w`` (finite, ≥ 0);
+        ``None``: no auxiliaries. Only with ``A``.
 
     Raises
     ------
@@ -648,6 +654,7 @@ class JointSet:
     channels: tuple[BudgetSet, ...]
     A: np.ndarray | None = None
     b: np.ndarray | None = None
+    aux_upper: np.ndarray | None = None
     _derived: dict = field(init=False, repr=False, compare=False, default_factory=dict)  # as BudgetSet's
 
     def __post_init__(self) -> None:
@@ -680,12 +687,20 @@ class JointSet:
                 f"{owner}: A and b go together (A is None={self.A is None}, "
                 f"b is None={self.b is None})"
             )
+        if self.aux_upper is not None:
+            upper = np.array(self.aux_upper, dtype=float)
+            if self.A is None or upper.ndim != 1 or not np.all(np.isfinite(upper)) or np.any(upper < 0):
+                raise SetDefinitionError(f"{owner}: aux_upper={self.aux_upper!r} must be a 1-D array of finite "
+                                         f"numbers >= 0, given with A (A is None={self.A is None})")
+            upper.setflags(write=False)
+            object.__setattr__(self, "aux_upper", upper)
         if self.A is not None:
             n_x = len(channels) * grid0.n_periods
+            n_aux = 0 if self.aux_upper is None else self.aux_upper.size
             A = np.array(self.A, dtype=float)
-            if A.ndim != 2 or A.shape[1] != n_x:
+            if A.ndim != 2 or A.shape[1] != n_x + n_aux:
                 raise SetDefinitionError(
-                    f"{owner}: A.shape={A.shape}, expected (m, n_channels*n_periods)=(m, {n_x})"
+                    f"{owner}: A.shape={A.shape}, expected (m, n_channels*n_periods + n_aux)=(m, {n_x + n_aux})"
                 )
             # The family checks b and finiteness and keeps read-only copies (the set is frozen).
             coupling = LinearCoupling(A, cast(np.ndarray, self.b))
@@ -718,6 +733,11 @@ class JointSet:
     def names(self) -> tuple[str, ...]:
         """Channel names."""
         return tuple(ch.name for ch in self.channels)
+
+    @property
+    def n_aux(self) -> int:
+        """Number of auxiliaries ``w`` of ``A [x; w] <= b`` [-]."""
+        return 0 if self.aux_upper is None else self.aux_upper.size
 
     @property
     def families(self) -> tuple[ConstraintFamily, ...]:
@@ -765,13 +785,26 @@ class JointSet:
         if not all(ch.contains(p, tol) for ch, p in zip(self.channels, parts)):
             return False
         x_all = np.concatenate(parts)
+        if self.n_aux:
+            return self._auxiliaries_exist(x_all, tol)
         return all(f.contains(self, x_all, tol) for f in self.families)
 
+    def _auxiliaries_exist(self, x: np.ndarray, tol: float) -> bool:
+        """Whether some ``0 <= w <= aux_upper`` gives ``A [x; w] <= b + tol`` (an LP, HiGHS via scipy)."""
+        from scipy.optimize import linprog
+
+        A, n_x = cast(np.ndarray, self.A), self.size
+        res = linprog(np.zeros(self.n_aux), A[:, n_x:], cast(np.ndarray, self.b) - A[:, :n_x] @ x + tol,
+                      bounds=np.column_stack([np.zeros(self.n_aux), cast(np.ndarray, self.aux_upper)]),
+                      method="highs")
+        return bool(res.status == 0)
+
     def scaled(self, k: float) -> JointSet:
-        """Every channel scaled by ``k`` about its forecast (``b`` scales too)."""
+        """Every channel scaled by ``k`` about its forecast (``b`` and ``aux_upper`` scale too)."""
         channels = tuple(ch.scaled(k) for ch in self.channels)
         coupling = [f.scaled(self, k) for f in self.families]
-        return JointSet(channels, self.A, coupling[0].b if coupling else None)
+        return JointSet(channels, self.A, coupling[0].b if coupling else None,
+                        None if self.aux_upper is None else k * self.aux_upper)
 
     def constraints(self, x: cp.Expression) -> list[tuple[str, cp.Constraint]]:
         """cvxpy constraints on a stacked deviation variable, labelled ``"<channel>: <group>"``."""
@@ -779,6 +812,10 @@ class JointSet:
         out: list[tuple[str, cp.Constraint]] = []
         for i, ch in enumerate(self.channels):
             out += [(f"{ch.name}: {g}", c) for g, c in ch.constraints(x[i * n : (i + 1) * n])]
+        if self.n_aux:
+            w = cp.Variable(self.n_aux, nonneg=True)
+            x = cp.hstack([x, w])
+            out.append(("joint: auxiliaries", w <= cast(np.ndarray, self.aux_upper)))
         out += [(f"joint: {g}", c) for f in self.families for g, c in f.cvxpy(self, x)]
         return out
 
@@ -796,6 +833,7 @@ class JointSet:
                 if k:
                     aux.append((i, j, n_z, k))
                     n_z += k
+        n_z += self.n_aux  # the joint auxiliaries come last
         offset = {(i, j): (start, k) for i, j, start, k in aux}
         blocks: list[sp.csr_matrix] = []
         hs: list[np.ndarray] = []
@@ -820,13 +858,16 @@ class JointSet:
                     add(ch.name, group, G, h)
         for f in self.families:
             for group, Gx, _, h in f.rows(self):
-                add("joint", group, sp.hstack([Gx, sp.csr_matrix((Gx.shape[0], n_z - n_x))]), h)
+                # Gx holds the deviations' columns, then the joint auxiliaries' (if any).
+                gap = sp.csr_matrix((Gx.shape[0], n_z - n_x - self.n_aux))
+                add("joint", group, sp.hstack([Gx[:, :n_x], gap, Gx[:, n_x:]]), h)
         G = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, n_z))
         h = np.concatenate(hs) if hs else np.zeros(0)
         lo_x, hi_x = self.deviation_bounds()
         bounds = [families[i][j].aux_bounds(self.channels[i]) for i, j, _, _ in aux]
-        lo = np.concatenate([lo_x] + [b[0] for b in bounds])
-        hi = np.concatenate([hi_x] + [b[1] for b in bounds])
+        lo = np.concatenate([lo_x] + [b[0] for b in bounds] + [np.zeros(self.n_aux)])
+        hi = np.concatenate([hi_x] + [b[1] for b in bounds] + [np.zeros(0) if self.aux_upper is None
+                                                                 else self.aux_upper])
         box_groups = tuple((ch.name, slice(i * n, (i + 1) * n)) for i, ch in enumerate(self.channels))
         return InequalityForm(G, h, lo, hi, n_x, tuple(row_groups), box_groups)
 
@@ -924,7 +965,7 @@ def _elastic_lp(
     for _, _, group_cons in entries:
         cons += group_cons
     if form.n_z > form.n_x:
-        # TV auxiliaries are magnitudes; this is part of their definition, not a group.
+        # TV auxiliaries are magnitudes, joint ones nonnegative: part of their definition, not a group.
         cons.append(z[form.n_x :] >= 0.0)
     prob = cp.Problem(cp.Minimize(cp.sum(cp.hstack([sig for _, sig, _ in entries]))), cons)
     # Tight tolerances: the 1e-9 slack threshold must sit well above the solver's noise.
