@@ -11,8 +11,9 @@ The worst case is max over rows r of max_{x ∈ U} r·x, found by
   duality, h·y + Σ max(r_i lo_i, r_i hi_i) with r = row − Gᵀy, and neighbouring samples
   have nearly equal rows, so a few LPs certify all others. The search stops when no
   unsolved row's bound exceeds the best value; the largest remaining bound is the
-  certificate. Sets coupled across channels use HiGHS (one warm-started model, see
-  :func:`lp_solver_for`), and each LP's multipliers moved by whole periods
+  certificate. Sets coupled across channels, and TV sets outside the per-row Lagrangian, use
+  HiGHS (one warm-started model) without an LP cap by default (:func:`needs_many_lps`,
+  :func:`lp_solver_for`, :func:`lp_budget_for`), and each LP's multipliers moved by whole periods
   (:class:`PeriodShift`) also bound the rows whole periods later and earlier: late sample
   times of a long grid have nearly equal worst values, which only a time-shifted dual closes.
 
