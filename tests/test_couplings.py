@@ -111,6 +111,16 @@ def test_move_together_band_equals_the_pairs(k):
     for _ in range(5):
         c = rng.standard_normal(band.size)
         assert maximize_lp(band, c).value == pytest.approx(maximize_lp(pairs, c).value, rel=1e-7, abs=1e-9)
+    # The cvxpy constraints (auxiliaries as a variable of their own) give the same maximum.
+    import cvxpy as cp
+
+    values = []
+    for joint in (band, pairs):
+        x = cp.Variable(joint.size)
+        problem = cp.Problem(cp.Maximize(c @ x), [con for _, con in joint.constraints(x)])
+        problem.solve(solver=cp.CLARABEL)
+        values.append(problem.value)
+    assert values[0] == pytest.approx(values[1], rel=1e-7)  # Clarabel's default 1e-8 tolerances
     lo, hi = band.deviation_bounds()
     inside = 0
     for _ in range(200):
