@@ -368,11 +368,19 @@ def test_a_grid_varies_the_scale_of_every_channel_and_coupling(tmp_path):
     assert values[0] == pytest.approx(0.5 * values[1], rel=1e-6)
 
 
-def test_the_default_lp_budget_is_the_engines():
-    from campaigns.spec.channels import DEFAULT_LP_BUDGET
+def test_the_default_lp_budget_is_the_engines_automatic_choice():
+    from campaigns.spec.channels import DEFAULT_LP_BUDGET, ChannelCoupling, ChannelSet, joint_set
     from worstcase import LP_BUDGET
+    from worstcase.peak import lp_budget_for
 
-    assert DEFAULT_LP_BUDGET == LP_BUDGET
+    chans = (ChannelSet("a", "box", lower=-0.1, upper=0.1), ChannelSet("b", "box", lower=-0.1, upper=0.1))
+    box = joint_set(chans, tau=0.1, t0=1.0, set_horizon=3.0)
+    coupled = joint_set(chans, (ChannelCoupling(type="sum", channels=("a", "b"), lower=-0.1, upper=0.1),),
+                        tau=0.1, t0=1.0, set_horizon=3.0)
+    # Uncoupled boxes keep the engine's cap; a budget across channels closes only uncapped.
+    assert DEFAULT_LP_BUDGET == "auto"
+    assert lp_budget_for(box, DEFAULT_LP_BUDGET) == LP_BUDGET
+    assert lp_budget_for(coupled, DEFAULT_LP_BUDGET) is None
 
 
 def test_show_results_carries_channel_and_output_names(tmp_path, capsys):

@@ -53,7 +53,7 @@ def worst_over_channels(loop, item, columns: tuple[str, str]):
     joint = joint_set(src.channels, src.couplings, tau=src.tau, t0=src.t0, set_horizon=src.set_horizon,
                       scale=src.scale)
     wc = worst_case(loop, joint, src.objective, output=src.outputs, horizon=horizon,
-                    lp_budget=src.lp_budget or None)
+                    lp_budget=src.lp_budget if src.lp_budget == "auto" else (src.lp_budget or None))
     value_col, bound_col = columns
     row = {value_col: float(wc.value), "peak_time": float(wc.t_peak), bound_col: float(wc.bound),
            "output": str(wc.output), "unit": _unit_of(item.scenario.plant)(str(wc.output)),

@@ -67,7 +67,7 @@ CHANNEL_SETS = ("box", "sum_budget", "ramp", "tv")
 COUPLING_TYPES = ("sum", "together")
 """Couplings across channels: summed deviation within limits; deviations within a spread of each other."""
 
-DEFAULT_LP_BUDGET = 80
+DEFAULT_LP_BUDGET = "auto"
 """Default LP cap of one output's search: :data:`worstcase.LP_BUDGET` (not imported: validating a spec
 should not import the solver stack; a test keeps them equal)."""
 
@@ -314,10 +314,12 @@ class ChannelWorstCase:
         sha256 of its bytes, sorted; filled in when the spec is checked. Given in a spec, the
         files must still have this content. Part of the spec hash: an edited replay module is
         another spec, so ``--resume`` recomputes its results.
-    lp_budget : int
+    lp_budget : int or "auto"
         Most LPs one output's search may solve (then status ``gap_limited``, the gap in the
-        bound; default :data:`worstcase.LP_BUDGET`); 0: no cap, the search runs until every
-        bound is within the gap tolerance of the value.
+        bound); 0: no cap, the search runs until every bound is within the gap tolerance of the
+        value; ``"auto"`` (default): the engine's choice, :func:`worstcase.peak.lp_budget_for`
+        (no cap for sets coupled across channels and for TV sets outside the per-row
+        Lagrangian, which close only uncapped; :data:`worstcase.LP_BUDGET` otherwise).
     """
 
     name: str = "channels"
@@ -331,7 +333,7 @@ class ChannelWorstCase:
     scale: float = 1.0
     replay: str | None = None
     replay_files: tuple[tuple[str, str], ...] = ()
-    lp_budget: int = DEFAULT_LP_BUDGET
+    lp_budget: int | str = DEFAULT_LP_BUDGET
 
     type: ClassVar[str] = "channels"
     KEYS: ClassVar[tuple[str, ...]] = ("name", "type", "channels", "couplings", "outputs", "objective", "tau", "t0",
@@ -359,7 +361,8 @@ class ChannelWorstCase:
                     raise SpecError(f"is not a channel of this source; {hint(c, names)}",
                                     key=f"couplings[{i}].channels", value=c)
         check_periods(self)
-        integer("lp_budget", self.lp_budget, 0)
+        if self.lp_budget != "auto":
+            integer("lp_budget", self.lp_budget, 0)
         if self.replay is not None and not _REFERENCE.match(string("replay", self.replay)):
             raise SpecError("must be 'package.module:function'", key="replay", value=self.replay)
         self._check_replay_files()
