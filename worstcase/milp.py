@@ -1,11 +1,13 @@
-"""An upper bound on the worst peak of a loop with limits: the MILP certificate.
+"""An upper bound on the worst peak-type objective of a loop with limits: the MILP certificate.
 
 Every element of :mod:`controllers.limits` is piecewise linear, so over the horizon the
 discrete-time limited loop is a mixed-integer linear program: the split loop's state
 recursion ζ[k+1] = A ζ[k] + B (d[k], q[k]) as sparse equality rows (O(samples) variables
 per state, no horizon×horizon matrix), each element's clip as three pieces chosen by two
-binaries, the set as its own rows (:meth:`JointSet.inequality_form`), and the peak
-max_k |y[k]| as a choice of one (sample, sign) by binaries.
+binaries, the set as its own rows (:meth:`JointSet.inequality_form`), and the objective as
+a choice of one (sample, sign) by binaries. The objectives are the peak-type ones of
+:mod:`worstcase.objectives`, in their maximised sense over t in (t0, horizon], as the linear
+engine takes them: the peak max |y|, the nadir depth −min y, the RoCoF max |Δy|/dt.
 
 Big-M constants come from bounds proved before the solve, without a solver:
 
@@ -26,6 +28,7 @@ incumbent (MIP start) and its value as the objective's lower cutoff. The result 
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from dataclasses import dataclass
@@ -39,11 +42,13 @@ from controllers.limited import correction_name, element_step, raw_name
 
 from .linear import HIGHS_THREADS
 from .falsify import Falsification, complete_auxiliaries, falsify
-from .peak import worst_peak
+from .objectives import Objective, objective, peak_type_names
+from .peak import worst_case
 from .response import to_inputs
 from .sets import JointSet
 
-__all__ = ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError"]
+__all__ = ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "ObjectiveNotCertifiableError",
+           "certified_objective"]
 
 CERTIFIED_GAP = 0.01
 """Relative gap (upper − lower)/upper at or below which the bound is reported as the worst case."""
@@ -53,16 +58,33 @@ class CertificateError(RuntimeError):
     """The MILP cannot be built (an unbounded chain) or contradicts a simulated point."""
 
 
+class ObjectiveNotCertifiableError(ValueError):
+    """An objective the MILP does not bound: an energy objective, or one that is not peak-type."""
+
+
+def certified_objective(name: str) -> Objective:
+    """The registered peak-type objective ``name``, or :class:`ObjectiveNotCertifiableError` in one line."""
+    obj = objective(name)
+    if not obj.exact:
+        raise ObjectiveNotCertifiableError(f"certify: objective={name!r} is an energy objective (a lower bound "
+                                           f"only); certify bounds one of {list(peak_type_names())}")
+    if obj.name not in peak_type_names():
+        raise ObjectiveNotCertifiableError(f"certify: objective={name!r} is not a peak-type objective; choose "
+                                           f"one of {list(peak_type_names())}")
+    return obj
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Certificate:
-    """Bounds on the worst peak |output| of a limited loop over a set.
+    """Bounds on the worst objective of an output of a limited loop over a set.
 
     Attributes
     ----------
     lower : float
-        Simulated peak of a point of the set [output unit].
+        Simulated objective of a point of the set, in the maximised sense [output unit; RoCoF:
+        output unit/s]: peak |y|, nadir depth −min y, or max |Δy|/dt.
     upper : float
-        Proved upper bound [output unit] (the MILP's dual bound).
+        Proved upper bound on that quantity (the MILP's dual bound), same unit.
     gap : float
         (upper − lower) / upper.
     status : str
@@ -72,16 +94,18 @@ class Certificate:
     solve_time : float
         Wall time of the certificate [s] (bounds, build and solve; the falsification not included).
     x : tuple of numpy.ndarray
-        The point of the set whose peak is ``lower``.
+        The point of the set whose objective is ``lower``.
     t_peak : float
-        Time of that peak [s].
+        Time of the sample that attains it [s] (RoCoF: the end of the steepest sample step).
     n_binaries, n_variables, n_rows : int
         Size of the MILP (0 when every limit is inactive).
     warm_start : bool
         Whether the falsified point was passed to HiGHS as an incumbent.
     method : str
         ``"milp"``, or ``"linear"``: every limit inactive, so the linear engine's exact worst
-        case (:func:`worstcase.worst_peak`) is the certificate.
+        case (:func:`worstcase.worst_case`) is the certificate.
+    objective : str
+        The registry name of the objective.
     """
 
     lower: float
@@ -97,6 +121,7 @@ class Certificate:
     n_rows: int
     warm_start: bool
     method: str
+    objective: str = "peak"
 
 
 # --------------------------------------------------------------------------- interval bounds
@@ -364,7 +389,44 @@ class _Built:
     n_binaries: int
 
 
-def _build(loop: LimitedLoop, joint: JointSet, output: str, lower: float) -> _Built:
+def _series_terms(obj: Objective, out: np.ndarray, j: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Columns and coefficients of the objective's series at local sample j: y[j], or (y[j] − y[j−1])/dt."""
+    if obj.derivative:
+        return out[[j, j - 1]], np.array([1.0, -1.0]) / dt
+    return out[j:j + 1], np.ones(1)
+
+
+def _objective_rows(mdl: _Model, obj: Objective, out: np.ndarray, h_out: np.ndarray, u_lo: np.ndarray,
+                    u_hi: np.ndarray, lower: float, dt: float) -> tuple[int, list]:
+    """The objective variable t = max over (sample, sign) of sign·series, by one binary per pick.
+
+    The series' bounds come from the output's Markov parameters (differenced for a derivative
+    objective, so a RoCoF bound is not the difference of two peak bounds); a (sample, sign)
+    whose bound stays below ``lower`` cannot be the maximiser and gets no binary.
+    """
+    first = 2 if obj.derivative else 1  # the linear engine's convention: samples after t0, diffs among them
+    if obj.derivative:
+        h_out = np.diff(h_out, axis=0, prepend=0.0) / dt
+    s_lo, s_hi = (b[:, 0] for b in _conv_bounds(h_out, u_lo, u_hi))
+    cand = [(j, sgn, sgn * s_hi[j] if sgn > 0 else -s_lo[j], sgn * s_lo[j] if sgn > 0 else -s_hi[j])
+            for j in range(first, out.size) for sgn in obj.signs]
+    t_hi = max(c[2] for c in cand)
+    t = int(mdl.var(1, lower, max(t_hi, lower))[0])
+    picks = []
+    for j, sgn, ub, lb in cand:
+        if ub >= lower:
+            b = int(mdl.var(1, 0.0, 1.0, integer=True)[0])
+            big = t_hi - lb
+            cols, coef = _series_terms(obj, out, j, dt)
+            mdl.rows([([t, b], [[1.0, big]]), (cols, -sgn * coef[None, :])], -math.inf, big)
+            picks.append((j, sgn, b))
+    if not picks:
+        raise CertificateError("certify: no sample can reach the lower bound (the bounds are inconsistent)")
+    mdl.rows([(np.array([b for _, _, b in picks]), np.ones((1, len(picks))))], 1.0, 1.0)
+    return t, picks
+
+
+def _build(loop: LimitedLoop, joint: JointSet, output: str, obj: Objective, lower: float) -> _Built:
     """Bounds (module docstring, steps 1–3) and the MILP over the local samples t0, t0 + dt, …"""
     forms = tuple(tuple(f for f in chain if not f.inactive) for chain in loop.forms())
     n = int(round(joint.grid.horizon / loop.dt)) + 1
@@ -386,8 +448,9 @@ def _build(loop: LimitedLoop, joint: JointSet, output: str, lower: float) -> _Bu
     dcols = _d_columns(joint, loop, n_local, loop.inputs)
     d_lo, d_hi = _d_bounds(joint, dcols)
     h = _impulse(mx, n_local)
-    lo, hi = _conv_bounds(h, np.hstack([d_lo, np.array(q_lo).T.reshape(n_local, -1)]),
-                          np.hstack([d_hi, np.array(q_hi).T.reshape(n_local, -1)]))
+    inputs_lo = np.hstack([d_lo, np.array(q_lo).T.reshape(n_local, -1)])
+    inputs_hi = np.hstack([d_hi, np.array(q_hi).T.reshape(n_local, -1)])
+    lo, hi = _conv_bounds(h, inputs_lo, inputs_hi)
     n_s = len(forms)
     mdl = _Model()
     form = joint.inequality_form()
@@ -416,20 +479,7 @@ def _build(loop: LimitedLoop, joint: JointSet, output: str, lower: float) -> _Bu
             if not mx.q_is_y[i]:
                 terms.append(([r[j, i]], [[1.0]]))
             mdl.rows(terms, 0.0, 0.0)
-    top = np.maximum(hi[:, n_s], -lo[:, n_s])
-    t_hi = float(np.max(top[1:]))
-    t = int(mdl.var(1, max(lower, 0.0), t_hi)[0])
-    picks = []
-    for j in range(1, n_local):
-        for sgn, ub, lb in ((1.0, hi[j, n_s], lo[j, n_s]), (-1.0, -lo[j, n_s], -hi[j, n_s])):
-            if ub >= lower:
-                b = int(mdl.var(1, 0.0, 1.0, integer=True)[0])
-                big = t_hi - lb
-                mdl.rows([([t, out[j], b], [[1.0, -sgn, big]])], -math.inf, big)
-                picks.append((j, sgn, b))
-    if not picks:
-        raise CertificateError("certify: no sample can reach the lower bound (the bounds are inconsistent)")
-    mdl.rows([(np.array([b for _, _, b in picks]), np.ones((1, len(picks))))], 1.0, 1.0)
+    t, picks = _objective_rows(mdl, obj, out, h[:, n_s:], inputs_lo, inputs_hi, lower, loop.dt)
     _recursion_rows(mdl, mx, _Layout(z, zeta, r, q, out, elements, t, picks), dcols, n_s)
     n_bin = int(sum(i.sum() for i in mdl.integer))
     return _Built(mdl, _Layout(z, zeta, r, q, out, elements, t, picks), mx, dcols, forms, lead, n_bin)
@@ -437,13 +487,13 @@ def _build(loop: LimitedLoop, joint: JointSet, output: str, lower: float) -> _Bu
 
 # --------------------------------------------------------------------------- incumbent
 
-def _incumbent(built: _Built, loop: LimitedLoop, joint: JointSet, z_set: np.ndarray, output_peak: float) -> np.ndarray:
+def _incumbent(built: _Built, obj: Objective, dt: float, z_set: np.ndarray, value: float) -> np.ndarray:
     """Every MILP column for one point of the set, by the MILP's own recursion.
 
     Raises
     ------
     CertificateError
-        When the recursion's peak differs from the simulator's (the model would be wrong).
+        When the recursion's objective differs from the simulator's (the model would be wrong).
     """
     lay, mx, mdl = built.layout, built.mixed, built.model
     val = np.zeros(mdl.n)
@@ -483,13 +533,14 @@ def _incumbent(built: _Built, loop: LimitedLoop, joint: JointSet, z_set: np.ndar
         if j:
             val[lay.zeta[j]] = zeta
         zeta = mx.a @ zeta + mx.b @ np.concatenate([d[j], q_j])
-    k = 1 + int(np.argmax(np.abs(outs[1:])))
-    peak = abs(outs[k])
-    if abs(peak - output_peak) > 1e-6 * max(1.0, output_peak):
-        raise CertificateError(f"certify: MILP recursion peak={peak!r} != simulated peak={output_peak!r}")
-    val[lay.t] = peak
+    first = 2 if obj.derivative else 1
+    series = np.diff(outs, prepend=0.0) / dt if obj.derivative else outs
+    best, k, sgn_k = max((sgn * series[j], j, sgn) for j in range(first, n_local) for sgn in obj.signs)
+    if abs(best - value) > 1e-6 * max(1.0, abs(value)):
+        raise CertificateError(f"certify: MILP recursion {obj.name}={best!r} != simulated {obj.name}={value!r}")
+    val[lay.t] = best
     for j, sgn, b in lay.picks:
-        val[b] = float(j == k and sgn * outs[k] >= 0)
+        val[b] = float(j == k and sgn == sgn_k)
     return val
 
 
@@ -531,9 +582,19 @@ def _solve(built: _Built, time_limit: float, gap_target: float, start: np.ndarra
     return status, float(info.mip_dual_bound), x, warm
 
 
-def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, incumbent: Falsification | None = None,
-            time_limit: float = 120.0, gap_target: float = CERTIFIED_GAP, seed: int = 0) -> Certificate:
-    """Bounds on the worst peak |output| of a limited loop over ``joint``: lower, proved upper, gap.
+def _evaluate(loop: LimitedLoop, joint: JointSet, output: str, obj: Objective, z: np.ndarray) -> tuple[float, float]:
+    """(objective in the maximised sense, time of its sample [s]) of the point ``z`` of the set,
+    simulated over t in (t0, horizon] as the linear engine reduces it."""
+    y = simulate_limited(loop, to_inputs(joint, z), joint.grid.horizon, (output,))[output][0]
+    k0 = round(joint.grid.t0 / loop.dt)
+    value, k = obj.reduce(y[k0 + 1:], loop.dt)
+    return float(value), (k0 + 1 + k + int(obj.derivative)) * loop.dt
+
+
+def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective: str = "peak",
+            incumbent: Falsification | None = None, time_limit: float = 120.0, gap_target: float = CERTIFIED_GAP,
+            seed: int = 0) -> Certificate:
+    """Bounds on the worst objective of ``output`` of a limited loop over ``joint``: lower, proved upper, gap.
 
     Parameters
     ----------
@@ -542,9 +603,14 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, incumbent
     joint : JointSet
         The uncertainty set (its grid sets the horizon).
     output : str
-        The output whose peak is bounded.
+        The output whose objective is bounded.
+    objective : str
+        A peak-type objective of :mod:`worstcase.objectives`: ``"peak"`` (max |y|), ``"nadir"``
+        (bounded as the depth −min y) or ``"rocof"`` (max |Δy|/dt).
     incumbent : Falsification, optional
-        A falsified point (default: :func:`worstcase.falsify` with its defaults and ``seed``).
+        A point of the set to start from (default: :func:`worstcase.falsify` with its defaults
+        and ``seed``). Its objective is re-simulated here, so a falsification of another
+        objective serves as well.
     time_limit : float
         HiGHS time limit [s] (> 0).
     gap_target : float
@@ -555,42 +621,59 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, incumbent
     Returns
     -------
     Certificate
-        ``status`` is ``"worst case"`` only when ``gap <= gap_target``. With every limit inactive
-        the loop is linear and the certificate is the linear engine's exact worst case.
+        ``lower`` and ``upper`` bound the objective in its maximised sense; ``status`` is
+        ``"worst case"`` only when ``gap <= gap_target``. With every limit inactive the loop is
+        linear and the certificate is the linear engine's exact worst case.
+
+    Raises
+    ------
+    ObjectiveNotCertifiableError
+        An energy objective (ISE, IAE) or another objective that is not peak-type.
     """
+    obj = certified_objective(objective)
     if not (math.isfinite(time_limit) and time_limit > 0):
         raise ValueError(f"certify: time_limit={time_limit!r} must be > 0 [s]")
     if not 0 < gap_target < 1:
         raise ValueError(f"certify: gap_target={gap_target!r} must lie in (0, 1)")
     t0 = time.perf_counter()
     if loop.inactive:
-        wc = worst_peak(loop.linear, joint, output)
-        gap = (wc.bound - wc.value) / wc.bound if wc.bound else 0.0
-        return Certificate(wc.value, wc.bound, gap, "worst case" if gap <= gap_target else "lower bound only",
-                           "linear", time.perf_counter() - t0, wc.x, wc.t_peak, 0, 0, 0, False, "linear")
-    fal = falsify(loop, joint, output, seed=seed) if incumbent is None else incumbent
+        wc = worst_case(loop.linear, joint, obj.name, output)
+        value, bound = obj.sign * wc.value, obj.sign * wc.bound
+        gap = (bound - value) / bound if bound else 0.0
+        return Certificate(value, bound, gap, "worst case" if gap <= gap_target else "lower bound only", "linear",
+                           time.perf_counter() - t0, wc.x, wc.t_peak, 0, 0, 0, False, "linear", obj.name)
+    fal = _default_incumbent(loop, joint, output, obj, seed) if incumbent is None else incumbent
     t0 = time.perf_counter()
-    built = _build(loop, joint, output, fal.value)
-    z_set = complete_auxiliaries(joint.inequality_form(), joint.stack(fal.x))
-    start = _incumbent(built, loop, joint, z_set, fal.value)
+    z_fal = joint.stack(fal.x)
+    lower, t_peak = _evaluate(loop, joint, output, obj, z_fal)
+    best_x = fal.x
+    built = _build(loop, joint, output, obj, lower)
+    z_set = complete_auxiliaries(joint.inequality_form(), z_fal)
+    start = _incumbent(built, obj, loop.dt, z_set, lower)
     status, upper, x, warm = _solve(built, time_limit, gap_target, start, seed)
-    lower, best_x, t_peak = fal.value, fal.x, fal.t_peak
     if x is not None:
         cand = joint.split(np.clip(x[built.layout.z][: joint.size], *joint.deviation_bounds()))
         if joint.contains(joint.stack(cand)):
-            r = simulate_limited(loop, to_inputs(joint, joint.stack(cand)), joint.grid.horizon, (output,))[output][0]
-            k = int(np.argmax(np.abs(r)))
-            if abs(r[k]) > lower:
-                lower, best_x, t_peak = float(abs(r[k])), tuple(np.array(p) for p in cand), k * loop.dt
+            value, t_cand = _evaluate(loop, joint, output, obj, joint.stack(cand))
+            if value > lower:
+                lower, best_x, t_peak = value, tuple(np.array(p) for p in cand), t_cand
     if status != "Optimal" and not (math.isfinite(upper) and upper >= lower):
         # HiGHS stopped (e.g. at its time limit, before its root relaxation) without a dual bound: the proved
-        # a-priori ceiling of the peak variable (from the linear analysis) is the bound.
+        # a-priori ceiling of the objective variable (from the linear analysis) is the bound.
         upper = float(np.concatenate(built.model.hi)[built.layout.t])
-    if upper < lower * (1 - 1e-6):
+    if upper < lower - 1e-6 * max(1.0, abs(lower)):
         raise CertificateError(f"certify: proved bound upper={upper!r} < simulated lower={lower!r} (status={status})")
     upper = max(upper, lower)
-    gap = (upper - lower) / upper if upper else 0.0
+    gap = (upper - lower) / abs(upper) if upper else 0.0
     mdl = built.model
     return Certificate(lower, upper, gap, "worst case" if gap <= gap_target else "lower bound only", status,
                        time.perf_counter() - t0, best_x, t_peak, built.n_binaries, mdl.n, len(mdl.row_lo), warm,
-                       "milp")
+                       "milp", obj.name)
+
+
+def _default_incumbent(loop: LimitedLoop, joint: JointSet, output: str, obj: Objective, seed: int) -> Falsification:
+    """:func:`worstcase.falsify` of the objective (of the peak, whose point bounds any objective from
+    below, where this falsifier takes no ``objective``)."""
+    if "objective" in inspect.signature(falsify).parameters:
+        return falsify(loop, joint, output, objective=obj.name, seed=seed)
+    return falsify(loop, joint, output, seed=seed)
