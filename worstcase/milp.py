@@ -408,7 +408,8 @@ def _objective_rows(mdl: _Model, obj: Objective, out: np.ndarray, h_out: np.ndar
     if obj.derivative:
         h_out = np.diff(h_out, axis=0, prepend=0.0) / dt
     s_lo, s_hi = (b[:, 0] for b in _conv_bounds(h_out, u_lo, u_hi))
-    cand = [(j, sgn, sgn * s_hi[j] if sgn > 0 else -s_lo[j], sgn * s_lo[j] if sgn > 0 else -s_hi[j])
+    # (sample, sign, upper, lower bound of sign·series)
+    cand = [(j, sgn) + ((s_hi[j], s_lo[j]) if sgn > 0 else (-s_lo[j], -s_hi[j]))
             for j in range(first, out.size) for sgn in obj.signs]
     t_hi = max(c[2] for c in cand)
     t = int(mdl.var(1, lower, max(t_hi, lower))[0])
