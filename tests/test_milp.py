@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from controllers import (Backlash, Deadband, PiecewiseConstant, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
                          simulate_limited)
 from worstcase import BudgetSet, JointSet, PeriodGrid, certify, falsify, objective, worst_case
-from worstcase.milp import ObjectiveNotCertifiableError
+from worstcase.milp import NO_TIME_LEFT, ObjectiveNotCertifiableError
 
 GRID = PeriodGrid(0.5, 2.0, 0.5)
 JOINT = JointSet((BudgetSet("dP_L", GRID, 0.0, -0.2, 0.3),))
@@ -169,3 +169,11 @@ def test_the_certificate_runs_after_another_highs_model_in_the_process():
     loop = lfc_limited_loop(limits=(Saturation("dP_DG", -0.05, 0.05),), dt=0.1)
     cert = certify(loop, JOINT, time_limit=30.0)
     assert cert.solver_status == "Optimal" and cert.status == "worst case", cert
+
+
+def test_a_time_limit_spent_on_the_build_leaves_the_a_priori_bound():
+    # The limit covers bounds, build and solve; with none left HiGHS is not run and the proved ℓ1 ceiling of the
+    # objective is the bound: above the proved worst peak 3.7105 Hz (the counterexample's), so never below it.
+    cert = certify(CEX_LOOP, CEX_JOINT, time_limit=1e-9)
+    assert cert.solver_status == NO_TIME_LEFT and not cert.warm_start
+    assert cert.upper > 3.7105 >= cert.lower and cert.status == "lower bound only"

@@ -48,10 +48,12 @@ from .response import to_inputs
 from .sets import JointSet
 
 __all__ = ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "ObjectiveNotCertifiableError",
-           "certified_objective"]
+           "certified_objective", "NO_TIME_LEFT"]
 
 CERTIFIED_GAP = 0.01
 """Relative gap (upper − lower)/upper at or below which the bound is reported as the worst case."""
+NO_TIME_LEFT = "Time limit reached before the solve"
+"""``Certificate.solver_status`` when building the MILP used the whole time limit (no HiGHS run)."""
 
 
 class CertificateError(RuntimeError):
@@ -90,7 +92,8 @@ class Certificate:
     status : str
         ``"worst case"`` when ``gap <= gap_target``, else ``"lower bound only"``.
     solver_status : str
-        HiGHS model status (``"Optimal"``, ``"Time limit reached"``...), or ``"linear"``.
+        HiGHS model status (``"Optimal"``, ``"Time limit reached"``...), :data:`NO_TIME_LEFT`, or
+        ``"linear"``.
     solve_time : float
         Wall time of the certificate [s] (bounds, build and solve; the falsification not included).
     x : tuple of numpy.ndarray
@@ -613,7 +616,8 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         and ``seed``). Its objective is re-simulated here, so a falsification of another
         objective serves as well.
     time_limit : float
-        HiGHS time limit [s] (> 0).
+        Wall-time budget of the certificate [s] (> 0): bounds, build and the HiGHS solve, which
+        gets what is left (the falsification of a default incumbent is not counted).
     gap_target : float
         Relative gap at which the result is the worst case (default :data:`CERTIFIED_GAP`).
     seed : int
@@ -651,7 +655,9 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
     built = _build(loop, joint, output, obj, lower)
     z_set = complete_auxiliaries(joint.inequality_form(), z_fal)
     start = _incumbent(built, obj, loop.dt, z_set, lower)
-    status, upper, x, warm = _solve(built, time_limit, gap_target, start, seed)
+    left = time_limit - (time.perf_counter() - t0)
+    status, upper, x, warm = (_solve(built, left, gap_target, start, seed) if left > 0
+                              else (NO_TIME_LEFT, math.nan, None, False))
     if x is not None:
         cand = joint.split(np.clip(x[built.layout.z][: joint.size], *joint.deviation_bounds()))
         if joint.contains(joint.stack(cand)):
