@@ -24,11 +24,20 @@ The falsified point (:func:`worstcase.falsify`) is passed to HiGHS (highspy) as 
 incumbent (MIP start) and its value as the objective's lower cutoff. The result states
 ``"worst case"`` only when the proved gap closes to ``gap_target``; otherwise
 ``"lower bound only"`` with the gap reached.
+
+Where it closes and where it does not: the LP relaxation of a clip whose input ranges far
+beyond its band leaves the clipped value almost free inside the band, whatever the formulation
+(the convex hull of the graph of clip(x, −0.5, 0.5) over x ∈ [−20, 20] admits v = ±0.476 at
+x = 0). The paper's LFC loops with :data:`controllers.DIESEL_LIMITS` are such a case: their
+integrators wind up behind the GRC and the output limit, so the raw diesel set-point of a
+falsified trajectory itself swings by ±15–33 p.u. against a ±0.5 p.u. band. The root bound is
+then the a-priori ceiling, and tighter big-M constants alone do not move it (measured on the
+DOBC loop, dt = 0.1 s: raw bounds cut, unsoundly, to the falsified trajectory's own range
+still leave a relaxation bound of 4.03 Hz against 4.40 Hz a priori and 2.03 Hz found).
 """
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from dataclasses import dataclass
@@ -612,9 +621,9 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         A peak-type objective of :mod:`worstcase.objectives`: ``"peak"`` (max |y|), ``"nadir"``
         (bounded as the depth −min y) or ``"rocof"`` (max |Δy|/dt).
     incumbent : Falsification, optional
-        A point of the set to start from (default: :func:`worstcase.falsify` with its defaults
-        and ``seed``). Its objective is re-simulated here, so a falsification of another
-        objective serves as well.
+        A point of the set to start from (default: :func:`worstcase.falsify` of the peak with
+        its defaults and ``seed``). Its objective is re-simulated here, so the falsified point
+        of any objective serves.
     time_limit : float
         Wall-time budget of the certificate [s] (> 0): bounds, build and the HiGHS solve, which
         gets what is left (the falsification of a default incumbent is not counted).
@@ -647,7 +656,7 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         gap = (bound - value) / bound if bound else 0.0
         return Certificate(value, bound, gap, "worst case" if gap <= gap_target else "lower bound only", "linear",
                            time.perf_counter() - t0, wc.x, wc.t_peak, 0, 0, 0, False, "linear", obj.name)
-    fal = _default_incumbent(loop, joint, output, obj, seed) if incumbent is None else incumbent
+    fal = falsify(loop, joint, output, seed=seed) if incumbent is None else incumbent
     t0 = time.perf_counter()
     z_fal = joint.stack(fal.x)
     lower, t_peak = _evaluate(loop, joint, output, obj, z_fal)
@@ -676,11 +685,3 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
     return Certificate(lower, upper, gap, "worst case" if gap <= gap_target else "lower bound only", status,
                        time.perf_counter() - t0, best_x, t_peak, built.n_binaries, mdl.n, len(mdl.row_lo), warm,
                        "milp", obj.name)
-
-
-def _default_incumbent(loop: LimitedLoop, joint: JointSet, output: str, obj: Objective, seed: int) -> Falsification:
-    """:func:`worstcase.falsify` of the objective (of the peak, whose point bounds any objective from
-    below, where this falsifier takes no ``objective``)."""
-    if "objective" in inspect.signature(falsify).parameters:
-        return falsify(loop, joint, output, objective=obj.name, seed=seed)
-    return falsify(loop, joint, output, seed=seed)
