@@ -559,6 +559,18 @@ def _incumbent(built: _Built, obj: Objective, dt: float, z_set: np.ndarray, valu
 
 # --------------------------------------------------------------------------- solve
 
+def _interrupt_at(h: highspy.Highs, deadline: float) -> None:
+    """Stop ``h`` at the wall-clock ``deadline`` (perf_counter): HiGHS checks its own time limit
+    only between phases, and overran it by 2× in the root node of the paper's loops (measured:
+    41 s for 20 s, DOBC at dt = 0.02 s). An interrupted MIP keeps its valid dual bound."""
+    def stop(event) -> None:
+        if time.perf_counter() > deadline:
+            event.interrupt()
+
+    for hook in (h.cbSimplexInterrupt, h.cbIpmInterrupt, h.cbMipInterrupt):
+        hook.subscribe(stop)
+
+
 def _solve(built: _Built, time_limit: float, gap_target: float, start: np.ndarray | None, seed: int):
     mdl = built.model
     a = mdl.matrix()
@@ -588,6 +600,7 @@ def _solve(built: _Built, time_limit: float, gap_target: float, start: np.ndarra
         sol.col_value = list(start)
         sol.value_valid = True
         warm = h.setSolution(sol) == highspy.HighsStatus.kOk
+    _interrupt_at(h, time.perf_counter() + time_limit)
     h.run()
     info = h.getInfo()
     status = h.modelStatusToString(h.getModelStatus())
