@@ -560,9 +560,10 @@ def _incumbent(built: _Built, obj: Objective, dt: float, z_set: np.ndarray, valu
 # --------------------------------------------------------------------------- solve
 
 def _interrupt_at(h: highspy.Highs, deadline: float) -> None:
-    """Stop ``h`` at the wall-clock ``deadline`` (perf_counter): HiGHS checks its own time limit
-    only between phases, and overran it by 2× in the root node of the paper's loops (measured:
-    41 s for 20 s, DOBC at dt = 0.02 s). An interrupted MIP keeps its valid dual bound."""
+    """Stop ``h`` at the wall-clock ``deadline`` (perf_counter), which HiGHS's own time limit
+    overran in the root node (measured, DOBC loop, 120 s limit: 134 s at dt = 0.1 s, 128 s at
+    0.05 s; 120.2 and 122.3 s with this). An interrupted MIP keeps its valid dual bound. The
+    repair LP of a MIP start that misses the 1e-9 tolerances runs outside both clocks."""
     def stop(event) -> None:
         if time.perf_counter() > deadline:
             event.interrupt()
