@@ -20,8 +20,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers import (Backlash, Deadband, PiecewiseConstant, RateLimit, Saturation, lfc_dobc, lfc_limited_loop,
-                         simulate_limited)
+from controllers import (DIESEL_LIMITS, Backlash, Deadband, PiecewiseConstant, RateLimit, Saturation, lfc_dobc,
+                         lfc_limited_loop, simulate_limited)
 from worstcase import BudgetSet, JointSet, PeriodGrid, certify, falsify, objective, worst_case
 from worstcase.milp import NO_TIME_LEFT, ObjectiveNotCertifiableError
 
@@ -177,3 +177,15 @@ def test_a_time_limit_spent_on_the_build_leaves_the_a_priori_bound():
     cert = certify(CEX_LOOP, CEX_JOINT, time_limit=1e-9)
     assert cert.solver_status == NO_TIME_LEFT and not cert.warm_start
     assert cert.upper > 3.7105 >= cert.lower and cert.status == "lower bound only"
+
+
+def test_an_open_gap_is_a_lower_bound_only_at_the_time_limit():
+    # The Integral loop with the diesel unit's limits over 2 s of the Table 3 box: 136 binaries the solver does not
+    # close within 120 s (measured: 6.22–17.85 Hz, gap 65 %), so at 2 s the gap is open and the row must not claim a worst case.
+    grid = PeriodGrid(1.0, 3.0, 0.1)
+    joint = JointSet((BudgetSet("dP_pv", grid, 0.165, 0.099, 0.231, 0.6, 1.4, initial=0.165),
+                      BudgetSet("dP_L", grid, 0.333, 0.1998, 0.4662, 0.6, 1.4, initial=0.333)))
+    loop = lfc_limited_loop(limits=DIESEL_LIMITS, dt=0.1)
+    cert = certify(loop, joint, time_limit=2.0)
+    assert cert.solver_status == "Time limit reached" and cert.gap > 0.01 and cert.status == "lower bound only"
+    assert joint.contains(joint.stack(cert.x)) and cert.lower < cert.upper

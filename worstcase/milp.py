@@ -604,7 +604,10 @@ def _solve(built: _Built, time_limit: float, gap_target: float, start: np.ndarra
     _interrupt_at(h, time.perf_counter() + time_limit)
     h.run()
     info = h.getInfo()
-    status = h.modelStatusToString(h.getModelStatus())
+    model_status = h.getModelStatus()
+    # the interrupt is this module's own wall-clock time limit
+    status = h.modelStatusToString(highspy.HighsModelStatus.kTimeLimit if model_status ==
+                                   highspy.HighsModelStatus.kInterrupt else model_status)
     x = np.array(h.getSolution().col_value) if info.primal_solution_status else None
     return status, float(info.mip_dual_bound), x, warm
 
