@@ -181,7 +181,8 @@ def test_a_time_limit_spent_on_the_build_leaves_the_a_priori_bound():
 
 def test_an_open_gap_is_a_lower_bound_only_at_the_time_limit():
     # The Integral loop with the diesel unit's limits over 2 s of the Table 3 box: 136 binaries the solver does not
-    # close within 120 s (measured: 6.22–17.85 Hz, gap 65 %), so at 2 s the gap is open and the row must not claim a worst case.
+    # close within 120 s (measured: 6.22–17.85 Hz, gap 65 %), so at 2 s the gap is open and the certificate must not
+    # claim a worst case.
     grid = PeriodGrid(1.0, 3.0, 0.1)
     joint = JointSet((BudgetSet("dP_pv", grid, 0.165, 0.099, 0.231, 0.6, 1.4, initial=0.165),
                       BudgetSet("dP_L", grid, 0.333, 0.1998, 0.4662, 0.6, 1.4, initial=0.333)))
