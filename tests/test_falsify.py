@@ -11,7 +11,7 @@ import pytest
 
 from controllers import Deadband, RateLimit, Saturation, lfc_dobc, lfc_limited_loop, simulate_limited
 from worstcase import BudgetSet, JointSet, PeriodGrid, falsify, objective, to_inputs, worst_case, worst_peak
-from worstcase.falsify import ObjectiveNotSupportedError
+from worstcase.objectives import ObjectiveNotSupportedError
 import importlib
 
 GRID = PeriodGrid(1.0, 8.0, 0.1)

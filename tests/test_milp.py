@@ -23,7 +23,8 @@ from hypothesis import strategies as st
 from controllers import (DIESEL_LIMITS, Backlash, Deadband, PiecewiseConstant, RateLimit, Saturation, lfc_dobc,
                          lfc_limited_loop, simulate_limited)
 from worstcase import BudgetSet, JointSet, PeriodGrid, certify, falsify, objective, worst_case
-from worstcase.milp import NO_TIME_LEFT, ObjectiveNotCertifiableError
+from worstcase.milp import NO_TIME_LEFT
+from worstcase.objectives import ObjectiveNotSupportedError
 
 GRID = PeriodGrid(0.5, 2.0, 0.5)
 JOINT = JointSet((BudgetSet("dP_L", GRID, 0.0, -0.2, 0.3),))
@@ -114,7 +115,7 @@ def test_an_incumbent_of_another_objective_is_re_evaluated():
                                            ("iae", "objective='iae' is an energy objective"),
                                            ("functional", "objective='functional' is not a peak-type")])
 def test_objectives_it_cannot_bound_are_named(name, message):
-    with pytest.raises(ObjectiveNotCertifiableError, match=message):
+    with pytest.raises(ObjectiveNotSupportedError, match=message):
         certify(CEX_LOOP, CEX_JOINT, objective=name)
 
 

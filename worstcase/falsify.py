@@ -45,14 +45,14 @@ from controllers import LimitedLoop, LimitedResponse, simulate_limited
 from controllers.limited import sample_gradient
 
 from .linear import HIGHS_OPTIONS, HIGHS_THREADS, SolverError
-from .objectives import Objective, objective, peak_type_names
+from .objectives import Objective, peak_type_objective
 from .peak import worst_case
 from .response import to_inputs
 from .sets import InequalityForm, JointSet
 
 __all__ = ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "TRUST_SHRINK_MAX",
-           "TRUST_GOOD_RATIO", "PEAK_CANDIDATES", "N_RANDOM_SEEDS", "SetExitError", "ObjectiveNotSupportedError",
-           "complete_auxiliaries", "falsified_objective"]
+           "TRUST_GOOD_RATIO", "PEAK_CANDIDATES", "N_RANDOM_SEEDS", "SetExitError",
+           "complete_auxiliaries"]
 
 TRUST_MIN = 1e-3
 """Smallest trust region, as a fraction of each coordinate's box width; below it the search moves on."""
@@ -79,10 +79,6 @@ few cheap vertices hedge the start; each costs one simulation and one LP."""
 
 class SetExitError(RuntimeError):
     """An iterate left the uncertainty set (an LP solver tolerance beyond the set's own)."""
-
-
-class ObjectiveNotSupportedError(ValueError):
-    """An objective the falsifier cannot maximise (an energy objective, or no peak-type one)."""
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -132,21 +128,6 @@ class Falsification:
     objective: str = "peak"
     time_split: dict[str, float] = field(default_factory=dict)
     status: str = "lower bound only"
-
-
-def falsified_objective(name: str) -> Objective:
-    """The registered peak-type objective ``name``, or :class:`ObjectiveNotSupportedError` in one line."""
-    try:
-        obj = objective(name)
-    except KeyError as exc:
-        raise ObjectiveNotSupportedError(f"falsify: {exc.args[0]}") from None
-    if not obj.exact:
-        raise ObjectiveNotSupportedError(f"falsify: objective={name!r} is an energy objective (a lower bound "
-                                         f"already); falsify maximises one of {list(peak_type_names())}")
-    if obj.name not in peak_type_names():
-        raise ObjectiveNotSupportedError(f"falsify: objective={name!r} is not a peak-type objective; "
-                                         f"choose one of {list(peak_type_names())}")
-    return obj
 
 
 def _series(obj: Objective, y: np.ndarray, dt: float) -> np.ndarray:
@@ -383,7 +364,7 @@ def falsify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
     ObjectiveNotSupportedError
         An energy objective (ISE, IAE) or another objective that is not peak-type.
     """
-    obj = falsified_objective(objective)
+    obj = peak_type_objective(objective, "falsify")
     _check(loop, output, max_simulations, n_random_seeds, trust, trust_min, peak_candidates, patience)
     t0 = time.perf_counter()
     form = joint.inequality_form()

@@ -51,13 +51,12 @@ from controllers.limited import correction_name, element_step, raw_name
 
 from .linear import HIGHS_THREADS
 from .falsify import Falsification, complete_auxiliaries, falsify
-from .objectives import Objective, objective, peak_type_names
+from .objectives import Objective, peak_type_objective
 from .peak import worst_case
 from .response import to_inputs
 from .sets import JointSet
 
-__all__ = ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "ObjectiveNotCertifiableError",
-           "certified_objective", "NO_TIME_LEFT"]
+__all__ = ["Certificate", "certify", "CERTIFIED_GAP", "CertificateError", "NO_TIME_LEFT"]
 
 CERTIFIED_GAP = 0.01
 """Relative gap (upper − lower)/upper at or below which the bound is reported as the worst case."""
@@ -67,22 +66,6 @@ NO_TIME_LEFT = "Time limit reached before the solve"
 
 class CertificateError(RuntimeError):
     """The MILP cannot be built (an unbounded chain) or contradicts a simulated point."""
-
-
-class ObjectiveNotCertifiableError(ValueError):
-    """An objective the MILP does not bound: an energy objective, or one that is not peak-type."""
-
-
-def certified_objective(name: str) -> Objective:
-    """The registered peak-type objective ``name``, or :class:`ObjectiveNotCertifiableError` in one line."""
-    obj = objective(name)
-    if not obj.exact:
-        raise ObjectiveNotCertifiableError(f"certify: objective={name!r} is an energy objective (a lower bound "
-                                           f"only); certify bounds one of {list(peak_type_names())}")
-    if obj.name not in peak_type_names():
-        raise ObjectiveNotCertifiableError(f"certify: objective={name!r} is not a peak-type objective; choose "
-                                           f"one of {list(peak_type_names())}")
-    return obj
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -638,7 +621,7 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         A peak-type objective of :mod:`worstcase.objectives`: ``"peak"`` (max |y|), ``"nadir"``
         (bounded as the depth −min y) or ``"rocof"`` (max |Δy|/dt).
     incumbent : Falsification, optional
-        A point of the set to start from (default: :func:`worstcase.falsify` of the peak with
+        A point of the set to start from (default: :func:`worstcase.falsify` of ``objective`` with
         its defaults and ``seed``). Its objective is re-simulated here, so the falsified point
         of any objective serves.
     time_limit : float
@@ -658,10 +641,10 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
 
     Raises
     ------
-    ObjectiveNotCertifiableError
+    ObjectiveNotSupportedError
         An energy objective (ISE, IAE) or another objective that is not peak-type.
     """
-    obj = certified_objective(objective)
+    obj = peak_type_objective(objective, "certify")
     if not (math.isfinite(time_limit) and time_limit > 0):
         raise ValueError(f"certify: time_limit={time_limit!r} must be > 0 [s]")
     if not 0 < gap_target < 1:
@@ -673,7 +656,7 @@ def certify(loop: LimitedLoop, joint: JointSet, output: str = "df", *, objective
         gap = (bound - value) / bound if bound else 0.0
         return Certificate(value, bound, gap, "worst case" if gap <= gap_target else "lower bound only", "linear",
                            time.perf_counter() - t0, wc.x, wc.t_peak, 0, 0, 0, False, "linear", obj.name)
-    fal = falsify(loop, joint, output, seed=seed) if incumbent is None else incumbent
+    fal = falsify(loop, joint, output, objective=obj.name, seed=seed) if incumbent is None else incumbent
     t0 = time.perf_counter()
     z_fal = joint.stack(fal.x)
     lower, t_peak = _evaluate(loop, joint, output, obj, z_fal)

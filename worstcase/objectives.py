@@ -23,7 +23,8 @@ import numpy as np
 
 from plants.registry import Registry
 
-__all__ = ["Objective", "OBJECTIVE_REGISTRY", "register", "objective", "objective_names", "peak_type_names"]
+__all__ = ["Objective", "OBJECTIVE_REGISTRY", "ObjectiveNotSupportedError", "register", "objective", "objective_names",
+           "peak_type_names", "peak_type_objective"]
 
 
 def _peak_abs(y: np.ndarray, dt: float) -> tuple[float, int]:
@@ -121,6 +122,33 @@ def objective_names(exact_only: bool = False) -> tuple[str, ...]:
 def peak_type_names() -> tuple[str, ...]:
     """Names :func:`worstcase.worst_case` accepts: exact objectives with a ``reduce``."""
     return tuple(k for k, v in OBJECTIVE_REGISTRY.items() if v.exact and v.reduce is not None)
+
+
+class ObjectiveNotSupportedError(ValueError):
+    """An objective a limited-loop search does not bound: unregistered, an energy objective, or
+    not peak-type (``functional``)."""
+
+
+def peak_type_objective(name: str, caller: str) -> Objective:
+    """The registered peak-type objective ``name`` for ``caller`` (``"falsify"``, ``"certify"``).
+
+    Raises
+    ------
+    ObjectiveNotSupportedError
+        One line naming ``caller``, the objective and the choices.
+    """
+    try:
+        obj = objective(name)
+    except KeyError as exc:
+        raise ObjectiveNotSupportedError(f"{caller}: {exc.args[0]}") from None
+    choices = list(peak_type_names())
+    if not obj.exact:
+        raise ObjectiveNotSupportedError(f"{caller}: objective={name!r} is an energy objective (a lower bound "
+                                         f"only); {caller} bounds one of {choices}")
+    if obj.name not in choices:
+        raise ObjectiveNotSupportedError(f"{caller}: objective={name!r} is not a peak-type objective; "
+                                         f"choose one of {choices}")
+    return obj
 
 
 register(Objective("peak", "max |y(t)|", "{unit}", "df_max", reduce=_peak_abs))
