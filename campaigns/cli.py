@@ -331,6 +331,10 @@ def main(argv: list[str] | None = None) -> int:
     if held is not None:
         _exit_130_on_ctrl_c(outcome, said=code == EXIT_INTERRUPTED)
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    # CPython records a KeyboardInterrupt that ends a string exec (a dataclass's generated
+    # __init__ while a lazy import runs) even if it is caught, and `python -m` then dies by
+    # SIGINT (-2) instead of exiting with `code`. Every string exec clears that record first.
+    exec("pass", {})
     return code
 
 

@@ -20,9 +20,11 @@ import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing import resource_tracker
 from multiprocessing.connection import wait as wait_for
 from typing import TypeVar
 
+from .store import interrupts
 from .threads import PinnedTask, blas_threads_pinned, pin_blas_threads
 
 __all__ = [
@@ -73,13 +75,26 @@ class Executor:
         self.close()
 
 
+def _until_interrupted(tasks: Iterable[T]) -> Iterator[T]:
+    """``tasks``, stopped by a Ctrl-C whose ``KeyboardInterrupt`` a library dropped.
+
+    A press that lands while an extension module initialises (cvxpy's SWIG ``_cvxcore``,
+    imported lazily by the run) can have its exception cleared by that C code: the run went
+    on to its last chunk before the CLI's checkpoint saw the recorded press
+    (:mod:`campaigns.store.interrupts`). Checked before each task starts, it stops the run there.
+    """
+    for task in tasks:
+        interrupts.raise_if_interrupted()
+        yield task
+
+
 class InProcessExecutor(Executor):
     """Runs every task in this process, one after the other (``--workers 1``), BLAS pinned per task."""
 
     name = "inprocess"
 
     def map_unordered(self, fn, tasks):
-        for task in tasks:
+        for task in _until_interrupted(tasks):
             # Per task, not around the loop: the caller's code between two results runs unpinned.
             with blas_threads_pinned():
                 result = fn(task)
@@ -110,10 +125,15 @@ def _start_worker() -> None:
 def _start_forkserver_deaf_to_ctrl_c() -> None:
     """Start the forkserver with SIGINT blocked; its first preload ignores it, then unblocks it.
 
-    The forkserver ignores SIGINT only once its preload is imported, and a Ctrl-C during that
-    import printed its traceback. A blocked signal stays blocked across ``exec``. This process
-    only blocks it meanwhile (never ignores it), so a press here is delivered when the block ends.
+    The forkserver ignores SIGINT only once its preload is imported, and a Ctrl-C during its
+    start-up (``site`` or the preload) printed "Fatal Python error: init_import_site" or a
+    traceback. A blocked signal stays blocked across ``exec``. This process only blocks it
+    meanwhile (never ignores it), so a press here is delivered when the block ends.
+
+    The resource tracker is started first: ``forkserver.ensure_running`` starts it too, and its
+    start *unblocks* SIGINT on return (bpo-33613), which spawned the forkserver unprotected.
     """
+    resource_tracker.ensure_running()
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         multiprocessing.forkserver.ensure_running()
@@ -148,9 +168,8 @@ class ProcessExecutor(Executor):
         # At most 2 tasks per worker in flight: results stream back, memory stays flat, and a
         # Ctrl-C leaves little queued work to cancel.
         pending = set()
-        it = iter(tasks)
         try:
-            for task in it:
+            for task in _until_interrupted(tasks):
                 pending.add(self._pool.submit(fn, task))
                 if len(pending) >= 2 * self.workers:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -280,6 +299,7 @@ class DaskExecutor(Executor):
                    for i, t in enumerate(tasks)]
         try:
             for _, result in as_completed(futures, with_results=True):
+                interrupts.raise_if_interrupted()  # all were submitted at once: check per result
                 yield result
         finally:
             for f in futures:

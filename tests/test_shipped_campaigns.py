@@ -77,9 +77,14 @@ def _run(name: str, out: Path, *extra: str) -> subprocess.CompletedProcess:
     return run
 
 
-@pytest.fixture(scope="module", params=SHIPPED)
+@pytest.fixture(scope="module", params=[pytest.param(name, marks=pytest.mark.xdist_group(f"shipped-{name}"))
+                                        for name in SHIPPED])
 def with_progress(request, tmp_path_factory):
-    """A shipped campaign's run with the progress bar: (name, folder, the finished command)."""
+    """A shipped campaign's run with the progress bar: (name, folder, the finished command).
+
+    One xdist group per campaign: its two tests share this run on one worker, and the
+    campaigns spread over the workers (a file's tests are otherwise one group, tests/conftest.py).
+    """
     name = request.param
     if name in ANDES_EXAMPLES and ANDES_MISSING:
         pytest.skip(f"{name}: {ANDES_SKIP_REASON}")

@@ -457,40 +457,83 @@ def test_a_closed_stdout_ends_quietly_with_status_0(tmp_path):
             assert (proc.wait(timeout=300), err) == (0, "")
 
 
-def _children(pid: int) -> list[str]:
-    """Command lines of the processes whose parent is ``pid``."""
-    found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            if ppid == pid:
-                found.append((stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode())
-        except (OSError, IndexError, ValueError):
-            continue  # the process ended while it was read
-    return found
+HOLD_IN_SITE = """\
+import os, sys, time
+if "multiprocessing.forkserver" in " ".join(sys.orig_argv):
+    # The forkserver's interpreter, still importing site: held here until the test has pressed Ctrl-C.
+    open(os.environ["WC_TEST_IN_SITE"], "w").close()
+    deadline = time.monotonic() + 300
+    while not os.path.exists(os.environ["WC_TEST_PRESSED"]) and time.monotonic() < deadline:
+        time.sleep(0.01)
+"""
 
 
-@pytest.mark.xfail(strict=False, reason="known race, open: a Ctrl-C that reaches the forkserver while its interpreter "
-                   "is still importing site prints Python's 'Fatal Python error: init_import_site' lines (seen in 2 of "
-                   "4 full-suite runs under load); the run itself still exits 130 and leaves no lock")
 def test_ctrl_c_while_the_forkserver_imports_is_one_line_and_exit_130(slow, tmp_path):
+    # A sitecustomize holds the forkserver inside its `site` import, so the press lands in the window
+    # that printed "Fatal Python error: init_import_site" under load, every time instead of by chance.
+    site, in_site, pressed = tmp_path / "site", tmp_path / "in-site", tmp_path / "pressed"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(HOLD_IN_SITE, encoding="utf-8")
+    env = ENV | {"PYTHONPATH": os.pathsep.join(filter(None, [str(site), ENV.get("PYTHONPATH")])),
+                 "WC_TEST_IN_SITE": str(in_site), "WC_TEST_PRESSED": str(pressed)}
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "campaigns.cli", "run", str(slow), "--out", str(out), "--workers",
-                             "2", "--quiet"], cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL,
+                             "2", "--quiet"], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 300
-        while not any("forkserver" in c for c in _children(proc.pid)):
+        while not in_site.exists():
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no forkserver within 300 s"
             time.sleep(0.005)
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the process group: the importing forkserver too
+        pressed.touch()
         _, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err.decode()
     assert err.decode().splitlines() == [f"wc-campaign: interrupted; nothing was written to {out}"]
+    assert not (tmp_path / ".out.wc-lock").exists()
+
+
+PRESS_WHERE_PYTHON_LOSES_IT = """\
+import os, signal, sys, weakref
+sys.argv[0] = "wc-campaign"
+from campaigns import cli, runner
+
+def press():
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(1000):  # the handler runs between two bytecodes: here
+        pass
+
+def make_executor(*args, **kwargs):
+    if sys.argv[3] == "string-exec":  # a dataclass's generated code, exec'd while a module imports
+        exec("press()", {"press": press})
+    else:  # a weakref callback (the import system's module locks have one): Python drops its exception
+        class Lock:
+            pass
+        lock = Lock()
+        ref = weakref.ref(lock, lambda _: press())
+        del lock
+    return make(*args, **kwargs)
+
+make, runner.make_executor = runner.make_executor, make_executor
+sys.exit(cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--workers", "1", "--quiet"]))
+"""
+
+
+@pytest.mark.parametrize("where", ["string-exec", "weakref-callback"])
+def test_ctrl_c_where_python_loses_it_is_one_line_exit_130_and_stops_the_run(small, tmp_path, where):
+    # Presses seen landing in a run under load: in a string exec (`python -m` then died by SIGINT,
+    # status -2) and in a callback that drops the exception ("Exception ignored", the run went on).
+    # Run as `python -m`, where CPython's record of a string exec's KeyboardInterrupt decides the status.
+    (tmp_path / "presses.py").write_text(PRESS_WHERE_PYTHON_LOSES_IT, encoding="utf-8")
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "presses", str(small), str(out), where], cwd=tmp_path, env=ENV,
+                          capture_output=True, text=True, timeout=300)
+    assert (proc.returncode, proc.stderr.splitlines()) == (130, [f"wc-campaign: interrupted; nothing was written to "
+                                                                 f"{out}"])
     assert not (tmp_path / ".out.wc-lock").exists()
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -128,14 +129,64 @@ BAD = [
     ('model = "missing.npz"', "plant.model='missing.npz': no such file"),
     ('model = "bad.npz"', "plant.model='bad.npz': inconsistent matrices"),
     ('model = "usermodels:closed"\npreset = "APPENDIX_A_LFC"', "plant.preset"),
+    ('model = "array.npz"', "plant.model='array.npz': is one .npy array (shape (2, 2)), not a .npz archive"),
+    ('model = "empty.npz"', "plant.model='empty.npz': cannot be read as .npz (EOFError: "),
+    ('model = "text.npz"', "plant.model='text.npz': cannot be read as .npz (ValueError: "),
+    ('model = "cut.npz"', "plant.model='cut.npz': cannot be read as .npz (BadZipFile: "),
+    ('model = "forged.npz"', "plant.model='forged.npz': cannot be read as .npz (MemoryError: "),
+    ('model = "junk.npz"', "plant.model='junk.npz': A, B, C, D must be numeric matrices"),
+    ('model = "notes.npz"', "plant.model='notes.npz': has no A, B, C, D"),
+    ('model = "dt.npz"', "plant.model='dt.npz': dt (shape (2,)) must be one number"),
+    ('model = "empty.mat"', "plant.model='empty.mat': cannot be read as .mat (MatReadError: "),
+    ('model = "text.mat"', "plant.model='text.mat': cannot be read as .mat (MatReadError: "),
+    ('model = "garbled.mat"', "plant.model='garbled.mat': cannot be read as .mat (TypeError: "),
+    ('model = "v73.mat"', "plant.model='v73.mat': cannot be read as .mat (NotImplementedError: "),
 ]
+
+
+def _zip(members: dict[str, bytes]) -> bytes:
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return buffer.getvalue()
+
+
+def _npy(value: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, value)
+    return buffer.getvalue()
+
+
+def _garbage_model_files() -> dict[str, bytes]:
+    """Files named .npz/.mat that no reader takes as A, B, C, D: each one a user could hand over."""
+    from scipy.io import savemat
+
+    mat = io.BytesIO()
+    savemat(mat, {"A": np.eye(2)})
+    eye = _npy(np.eye(2))
+    # A .npy header claiming 8 PB of float64: the reader's allocation fails before any byte is read.
+    forged = b"\x93NUMPY\x01\x00v\x00{'descr': '<f8', 'fortran_order': False, 'shape': (10" + b"0" * 14 + b",), }"
+    # MATLAB's 128-byte header of a v7.3 file, whose body is HDF5 (loadmat reads up to v7).
+    v73 = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, HDF5 schema 1.00 .".ljust(124) + b"\x00\x02IM\x89HDF\r\n\x1a\n"
+    return {"array.npz": eye, "empty.npz": b"", "text.npz": b"A = [1 2; 3 4]\n", "cut.npz": _zip({"A.npy": eye})[:40],
+            "forged.npz": _zip({"A.npy": forged.ljust(127) + b"\n"}), "junk.npz": _zip({k: b"junk" for k in "ABCD"}),
+            "notes.npz": _zip({"notes.txt": b"A = eye(2)"}),
+            "dt.npz": _zip({**{f"{k}.npy": eye for k in "ABCD"}, "dt.npy": _npy(np.ones(2))}),
+            "empty.mat": b"", "text.mat": b"A = [1 2; 3 4]\n", "garbled.mat": mat.getvalue()[:128] + b"\xff" * 300,
+            "v73.mat": v73}
 
 
 @pytest.mark.parametrize(("plant", "text"), BAD, ids=[b[1].split(":")[0] + str(i) for i, b in enumerate(BAD)])
 def test_bad_model_references_are_one_line_errors(tmp_path, capsys, plant, text):
     np.savez(tmp_path / "bad.npz", A=np.eye(2), B=np.ones((3, 1)), C=np.ones((1, 2)), D=np.zeros((1, 1)))
+    for name, data in _garbage_model_files().items():
+        (tmp_path / name).write_bytes(data)
     path = _spec(tmp_path, plant)
-    for command in ("validate", "run"):
+    # `show` reads the model but solves no grid point, so only validate and run can find every loop unstable.
+    for command in ("validate", "run") if "every loop is unstable" in text else ("show", "validate", "run"):
         capsys.readouterr()
         code = cli.main([command, str(path), "--out", str(tmp_path / "out")] if command == "run" else [command, str(path)])
         err = capsys.readouterr().err

@@ -40,7 +40,8 @@ imported from another folder, or with other content, is imported anew); a worker
 a file changed since the spec was read refuses it (``[plant.files]`` travels with the spec).
 
 Every bad reference is a :class:`~campaigns.spec.SpecError` naming the key and the value:
-a module or function that cannot be imported, a missing or misspelt signal, inconsistent
+a module or function that cannot be imported, a file no reader takes (a lone ``.npy`` array,
+a damaged archive, a v7.3 HDF5 ``.mat``), a missing or misspelt signal, inconsistent
 A/B/C/D, a discrete model with another dt. A grid point whose loop is unstable is a row with
 ``stable = False`` and its spectral radius; a spec whose every loop is unstable is refused.
 """
@@ -54,7 +55,6 @@ import re
 import signal
 import sys
 import threading
-import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -276,22 +276,51 @@ def _names(data, key: str, n: int, prefix: str, path: str) -> list[str]:
     return names
 
 
+def _arrays(raw: bytes, suffix: str, ref: str) -> dict:
+    """The named arrays in a model file's bytes (``suffix`` ``.npz`` or ``.mat``)."""
+    try:
+        if suffix == ".mat":
+            from scipy.io import loadmat
+
+            return loadmat(io.BytesIO(raw))
+        loaded = np.load(io.BytesIO(raw), allow_pickle=False)
+        if isinstance(loaded, np.lib.npyio.NpzFile):
+            with loaded as f:
+                return {k: f[k] for k in f.files}
+    except Exception as exc:
+        # The readers raise whatever damaged bytes trigger: BadZipFile, EOFError, scipy's
+        # MatReadError, a TypeError on a garbled .mat element, NotImplementedError for a v7.3
+        # (HDF5) .mat, MemoryError for a forged array shape. Each means: not a model file.
+        reason = (str(exc).splitlines() or [""])[0]
+        raise SpecError(f"cannot be read as {suffix} ({type(exc).__name__}: {reason})", key="model",
+                        value=ref) from None
+    raise SpecError(f"is one .npy array (shape {loaded.shape}), not a .npz archive of A, B, C, D", key="model",
+                    value=ref)
+
+
+def _sample_time(data: dict, ref: str) -> float:
+    """A model file's ``dt`` [s]: 0 (continuous) when absent."""
+    if "dt" not in data:
+        return 0.0
+    try:
+        dt = float(np.asarray(data["dt"], dtype=float).item())
+    except (TypeError, ValueError):
+        raise SpecError(f"dt (shape {np.shape(data['dt'])}) must be one number", key="model", value=ref) from None
+    if not (math.isfinite(dt) and dt >= 0):
+        raise SpecError(f"dt={dt!r} must be 0 (continuous) or a sample time > 0", key="model", value=ref)
+    return dt
+
+
 def _read_file(ref: str, base_dir: str) -> tuple[ct.StateSpace, bytes]:
     """The system of a model file, and the bytes it was read from (their hash is the file's fingerprint)."""
     path = Path(base_dir) / ref
     try:
         raw = path.read_bytes()
-        if path.suffix == ".npz":
-            with np.load(io.BytesIO(raw), allow_pickle=False) as f:
-                data = {k: f[k] for k in f.files}
-        else:
-            from scipy.io import loadmat
-
-            data = loadmat(io.BytesIO(raw))
     except FileNotFoundError:
         raise SpecError(f"no such file {str(path)!r}", key="model", value=ref) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # a damaged .npz is not a zip
-        raise SpecError(f"cannot be read as {path.suffix} ({exc})", key="model", value=ref) from None
+    except OSError as exc:
+        raise SpecError(f"cannot be read ({exc.strerror or exc})", key="model", value=ref) from None
+    data = _arrays(raw, path.suffix, ref)
     missing = [k for k in "ABCD" if k not in data]
     if missing:
         raise SpecError(f"has no {', '.join(missing)} (needs A, B, C, D)", key="model", value=ref)
@@ -305,9 +334,7 @@ def _read_file(ref: str, base_dir: str) -> tuple[ct.StateSpace, bytes]:
         raise SpecError(f"inconsistent matrices: {shapes}", key="model", value=ref)
     if not all(np.all(np.isfinite(x)) for x in (a, b, c, d)):
         raise SpecError("A, B, C, D must be finite", key="model", value=ref)
-    dt = float(np.asarray(data.get("dt", 0.0)).ravel()[0]) if "dt" in data else 0.0
-    if not (math.isfinite(dt) and dt >= 0):
-        raise SpecError(f"dt={dt!r} must be 0 (continuous) or a sample time > 0", key="model", value=ref)
+    dt = _sample_time(data, ref)
     inputs = _names(data, "inputs", b.shape[1], "u", ref)
     outputs = _names(data, "outputs", c.shape[0], "y", ref)
     return ct.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, name=path.stem), raw

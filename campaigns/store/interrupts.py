@@ -10,6 +10,7 @@ at the next checkpoint (the swap of the new results, the end of a command) even 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -30,9 +31,25 @@ def _on_main_thread() -> bool:
 
 
 def catch_ctrl_c() -> None:
-    """Make SIGINT raise ``KeyboardInterrupt`` and remember that it came (main thread only)."""
+    """Make SIGINT raise ``KeyboardInterrupt`` and remember that it came (main thread only).
+
+    A press dropped in a finalizer or a weakref callback (the import system's module locks
+    have one) is not printed as "Exception ignored": it is counted, and
+    :func:`raise_if_interrupted` reports it as the interrupt it is.
+    """
+    global _unraisable_hook
     if _on_main_thread():
         signal.signal(signal.SIGINT, _on_sigint)
+        if sys.unraisablehook is not _quiet_about_a_counted_press:
+            _unraisable_hook, sys.unraisablehook = sys.unraisablehook, _quiet_about_a_counted_press
+
+
+_unraisable_hook = sys.unraisablehook
+
+
+def _quiet_about_a_counted_press(unraisable) -> None:
+    if not (isinstance(unraisable.exc_value, KeyboardInterrupt) and was_interrupted()):
+        _unraisable_hook(unraisable)
 
 
 def was_interrupted() -> bool:
