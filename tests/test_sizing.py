@@ -13,6 +13,7 @@ from campaigns.spec.loop_spec import MAX_DELAY_STATES, check_delay_states, delay
 from campaigns.sizing import (
     BASE_BYTES,
     BYTES_PER_ROW,
+    MAX_COMPUTE_S,
     SIM_BYTES_PER_SAMPLE,
     check_size,
     estimate_size,
@@ -127,6 +128,46 @@ def test_delay_states_at_the_limit_are_admitted():
     # 1 s at dt = 1 ms is exactly MAX_DELAY_STATES registers; a fractional delay keeps one more.
     assert check_delay_states("loop.delay", 1.0, 1e-3) == MAX_DELAY_STATES
     assert delay_states(0.0205, 1e-3) == 21 and delay_states(0.02, 1e-3) == 20 and delay_states(0.0, 1e-3) == 0
+
+
+LIMITED = BASE.format(horizon=20.0).replace('preset = "APPENDIX_A_LFC"\n', """preset = "APPENDIX_A_LFC"
+
+[[plant.limits]]
+type = "saturation"
+signal = "dP_DG"
+lower = -0.5
+upper = 0.5
+""") + WORST.format(tau=0.1) + 'set = "box"\n'
+
+SEARCHES = [
+    pytest.param("max_simulations = 10000000000000\n", "sources.wc.max_simulations=10000000000000", id="max_sim=1e13"),
+    pytest.param("search_seeds = 10000000000000\nmax_simulations = 10000000000001\n",
+                 "sources.wc.search_seeds=10000000000000", id="seeds=1e13"),
+]
+
+
+@pytest.mark.parametrize(("extra", "key"), SEARCHES)
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_limited_searches_no_machine_finishes_are_refused_in_one_line(tmp_path, capsys, extra, key, command):
+    path, line = _refused(tmp_path, capsys, LIMITED + extra, command)
+    # Independent count: 2 worst-case rows (one per controller) x 1e13 simulations x 20 001 samples
+    # at SECONDS_PER_SAMPLE = 7e-7 s is 2.8e11 s = 8.89e3 years (plus 1.35 s of linear searches).
+    assert line.startswith(f"wc-campaign: error: {path}: {key}: the campaign needs about 8.89e+03 years of "
+                           "compute"), line
+    assert f"more than MAX_COMPUTE_S={MAX_COMPUTE_S / 3.15e7:.3g} years per worker" in line
+
+
+def test_whole_numbers_that_only_cap_or_chunk_work_pass(tmp_path, capsys):
+    # A simulation budget a machine can spend (1e5: 2.8e2 s), a chunk far above the rows it holds and
+    # the largest TOML seed: nothing is allocated or run for their size, so nothing is refused.
+    text = (LIMITED + "max_simulations = 100000\n").replace('[campaign]\n', '[campaign]\nseed = 9223372036854775807\n')
+    path = tmp_path / "spec.toml"
+    path.write_text(text + "\n[output]\nchunk_size = 10000000000000\n")
+    assert cli.main(["validate", str(path)]) == 0, capsys.readouterr().err
+    # The estimate counts the rows a chunk really holds: the same as a chunk of exactly all 4 rows.
+    huge = estimate_size(parse_spec(tomllib.loads(path.read_text())), workers=2)
+    exact = estimate_size(parse_spec(tomllib.loads(text + "\n[output]\nchunk_size = 4\n")), workers=2)
+    assert (huge.bytes, huge.seconds) == (exact.bytes, exact.seconds)
 
 
 def test_max_memory_decides(tmp_path, capsys):

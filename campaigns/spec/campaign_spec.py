@@ -30,6 +30,7 @@ class OutputSpec:
     ----------
     chunk_size : int
         Rows per task; a chunk file is written when its task finishes (resume granularity).
+        Any size >= 1: a chunk holds at most the rows there are (the size guard counts those).
     traces : bool
         Write ``traces/<scenario>.csv`` (time, output and, for worst cases, the inputs).
     trace_every : float
