@@ -81,7 +81,7 @@ def limited_bounds(loop, item, ctx, joint, output: str, certify: bool) -> tuple[
     sc = item.scenario
     src = sc.source
     lim = limited_loop_of(sc.plant, sc.loop.dt, sc.loop.delay, item.design)
-    lower_col, upper_col, _ = limit_columns(src)
+    lower_col, upper_col, *_ = limit_columns(src)
     if certify:
         row, traces = limited_worst(loop, lim, item, ctx, joint, output)
         return row, traces, row[lower_col], row[upper_col]
