@@ -63,7 +63,7 @@ _MEMORY_RE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([kmgt]?)(?:i?b)?\
 
 
 def _format_seconds(s: float) -> str:
-    for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+    for unit, size in (("yr", 3.15e7), ("d", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if s >= size:
             return f"{s / size:.3g} {unit}"
     return f"{s:.3g} s"

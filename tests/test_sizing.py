@@ -152,9 +152,9 @@ def test_limited_searches_no_machine_finishes_are_refused_in_one_line(tmp_path, 
     path, line = _refused(tmp_path, capsys, LIMITED + extra, command)
     # Independent count: 2 worst-case rows (one per controller) x 1e13 simulations x 20 001 samples
     # at SECONDS_PER_SAMPLE = 7e-7 s is 2.8e11 s = 8.89e3 years (plus 1.35 s of linear searches).
-    assert line.startswith(f"wc-campaign: error: {path}: {key}: the campaign needs about 8.89e+03 years of "
+    assert line.startswith(f"wc-campaign: error: {path}: {key}: the campaign needs about 8.89e+03 yr of "
                            "compute"), line
-    assert f"more than MAX_COMPUTE_S={MAX_COMPUTE_S / 3.15e7:.3g} years per worker" in line
+    assert f"more than MAX_COMPUTE_S={MAX_COMPUTE_S / 3.15e7:.3g} yr per worker" in line
 
 
 def test_whole_numbers_that_only_cap_or_chunk_work_pass(tmp_path, capsys):
