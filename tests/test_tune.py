@@ -154,12 +154,16 @@ def small_ticks():
     return _Ticks()
 
 
+def _ticked_run(tmp_path_factory, folder: str, doc: dict, ticks: _Ticks):
+    """An in-process run of ``doc`` into a fresh ``folder``, its progress recorded by ``ticks``."""
+    out = tmp_path_factory.mktemp(folder) / "run"
+    spec = _spec(doc)
+    return spec, out, run_campaign(spec, out, executor=InProcessExecutor(), progress=ticks)
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory, small_ticks):
-    out = tmp_path_factory.mktemp("tune") / "run"
-    spec = _spec(_small())
-    summary = run_campaign(spec, out, executor=InProcessExecutor(), progress=small_ticks)
-    return spec, out, summary
+    return _ticked_run(tmp_path_factory, "tune", _small(), small_ticks)
 
 
 def test_progress_counts_every_evaluation_polish_included(small_run, small_ticks):
@@ -436,10 +440,7 @@ def limited_ticks():
 
 @pytest.fixture(scope="module")
 def limited_run(tmp_path_factory, limited_ticks):
-    out = tmp_path_factory.mktemp("tune_limits") / "run"
-    spec = _spec(_limited_doc())
-    summary = run_campaign(spec, out, executor=InProcessExecutor(), progress=limited_ticks)
-    return spec, out, summary
+    return _ticked_run(tmp_path_factory, "tune_limits", _limited_doc(), limited_ticks)
 
 
 def test_limited_tune_counts_every_evaluation_and_the_certificate(limited_run, limited_ticks):
