@@ -51,7 +51,7 @@ from .response import to_inputs
 from .sets import InequalityForm, JointSet
 
 __all__ = ["Falsification", "falsify", "TRUST_MIN", "TRUST_GROWTH", "TRUST_SHRINK", "TRUST_SHRINK_MAX",
-           "TRUST_GOOD_RATIO", "PEAK_CANDIDATES", "N_RANDOM_SEEDS", "SetExitError",
+           "TRUST_GOOD_RATIO", "PEAK_CANDIDATES", "N_RANDOM_SEEDS", "PATIENCE", "SetExitError",
            "complete_auxiliaries"]
 
 TRUST_MIN = 1e-3
