@@ -30,10 +30,17 @@ beyond its band leaves the clipped value almost free inside the band, whatever t
 (the convex hull of the graph of clip(x, −0.5, 0.5) over x ∈ [−20, 20] admits v = ±0.476 at
 x = 0). The paper's LFC loops with :data:`controllers.DIESEL_LIMITS` are such a case: their
 integrators wind up behind the GRC and the output limit, so the raw diesel set-point of a
-falsified trajectory itself swings by ±15–33 p.u. against a ±0.5 p.u. band. The root bound is
-then the a-priori ceiling, and tighter big-M constants alone do not move it (measured on the
-DOBC loop, dt = 0.1 s: raw bounds cut, unsoundly, to the falsified trajectory's own range
-still leave a relaxation bound of 4.03 Hz against 4.40 Hz a priori and 2.03 Hz found).
+falsified trajectory itself swings by ±15–33 p.u. against a ±0.5 p.u. band. On the Table 3
+test-16 box over 20 s at dt = 0.02 s the root bound is then the a-priori ceiling (Integral
+78.47 Hz, DOBC 11.13 Hz): in HiGHS and in SCIP 10 alike (120 s, one node each), and even with
+the peak's sample and sign fixed, so that no choice of sample is left to relax (root bound 77.79
+and 11.13 Hz, each that sample's own ceiling). The choice of sample is a second weakness, on
+short horizons: one binary per (sample, sign) under Σ b = 1 lets the relaxation spread b and
+keep t at its ceiling, so on a 2 s horizon (10 periods, 292 binaries) the bound stayed at the
+ceiling through 3 434 nodes in 60 s, while the MILP of each single sample closes in 15–20 s.
+Measured frontier at dt = 0.02 s: a 1.5 s horizon closes (gap 0.48 %, 7 s Integral, 65 s DOBC),
+2 s does not (73 % and 47 % after 120 s); at dt = 0.1 s, 2 s closes and 3 s does not
+(``tests/benchmarks/bench_limits.py``, rows ``limits_milp_horizon`` and ``limits_milp_dt``).
 """
 
 from __future__ import annotations

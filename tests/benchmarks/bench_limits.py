@@ -43,7 +43,7 @@ import argparse
 import math
 import statistics
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from campaigns.kinds.paper import PAPER_SETTINGS
@@ -52,11 +52,12 @@ from controllers import (DIESEL_LIMITS, Integral, LimitedLoop, RateLimit, Satura
                          simulate_limited)
 from tests.benchmarks.bench import BenchmarkCheckError, Row, format_table, lscpu_head, write_csv
 from tests.benchmarks.bench import BlackBox, search_scipy, search_staliro  # the issue-7 search harness, reused as is
-from worstcase import JointSet, certify, falsify, worst_peak
+from worstcase import CERTIFIED_GAP, JointSet, certify, falsify, worst_peak
 
 __all__ = ["DT", "MILP_TIME_LIMIT", "MILP_DTS", "FALSIFY_REPEATS", "LimitsSettings", "FULL", "QUICK", "limited_loops",
            "search_rows", "falsify_rows",
-           "milp_rows", "inactive_rows", "run", "main"]
+           "milp_rows", "horizon_rows", "landscape_rows", "inactive_rows", "run", "main", "MILP_HORIZONS",
+           "LANDSCAPE_STARTS", "LANDSCAPE_RANDOM_SEEDS"]
 
 DT = 0.02
 """Sample time of the limited loops [s] (issue 19's MILP target)."""
@@ -64,6 +65,13 @@ MILP_TIME_LIMIT = 120.0
 """HiGHS time limit of each certificate [s] (issue 19's target)."""
 MILP_DTS = (0.1, 0.05)
 """Coarser sample times [s] tried for the finest dt at which the certificate closes."""
+MILP_HORIZONS = (1.5, 2.0)
+"""Set horizons [s] (the disturbance acts from t0 = 1 s) tried at dt = DT for the longest
+horizon at which the certificate closes (measured: 1.5 s closes, 2 s does not)."""
+LANDSCAPE_STARTS = 100
+"""Falsifier runs (seeds 0, 1, …) whose spread shows how many local worst cases the limited loops have."""
+LANDSCAPE_RANDOM_SEEDS = 4
+"""Random start vertices per landscape run (the default is :data:`worstcase.N_RANDOM_SEEDS`)."""
 TARGET_RATIO = 100.0
 """Issue 19: falsification ≥ 100× less time than the 4 000-evaluation search."""
 TARGET_SIMULATIONS = 400
@@ -81,11 +89,13 @@ class LimitsSettings:
     optimizers: tuple[str, ...] = ("DualAnnealing", "UniformRandom")
     milp_time_limit: float = MILP_TIME_LIMIT
     milp_dts: tuple[float, ...] = MILP_DTS
+    milp_horizons: tuple[float, ...] = MILP_HORIZONS
+    landscape_starts: int = LANDSCAPE_STARTS
     seed: int = 2023
 
 
 FULL = LimitsSettings()
-QUICK = LimitsSettings(budget=50, milp_time_limit=5.0, milp_dts=())
+QUICK = LimitsSettings(budget=50, milp_time_limit=5.0, milp_dts=(), milp_horizons=(1.5,), landscape_starts=3)
 
 
 def limited_loops(dt: float = DT, limits=DIESEL_LIMITS) -> dict[str, LimitedLoop]:
@@ -96,9 +106,10 @@ def limited_loops(dt: float = DT, limits=DIESEL_LIMITS) -> dict[str, LimitedLoop
             "DOBC": lfc_limited_loop(s.lfc, base, lfc_dobc(s.lfc, s.q_order, s.q_lambda), limits, dt=dt)}
 
 
-def test16_box() -> JointSet:
-    """The Table 3 test-16 box set."""
-    return table3_sets(next(t for t in TABLE3_TESTS if t.test == "test16"), PAPER_SETTINGS)["box"]
+def test16_box(horizon: float | None = None) -> JointSet:
+    """The Table 3 test-16 box set, over the paper's horizon or cut at ``horizon`` [s]."""
+    s = PAPER_SETTINGS if horizon is None else replace(PAPER_SETTINGS, wc_horizon=horizon)
+    return table3_sets(next(t for t in TABLE3_TESTS if t.test == "test16"), s)["box"]
 
 
 def _backend(backend: str) -> tuple[object, str]:
@@ -210,6 +221,46 @@ def milp_rows(loops: dict[str, LimitedLoop], joint: JointSet, incumbents: dict, 
     return rows
 
 
+def horizon_rows(loops: dict[str, LimitedLoop], s: LimitsSettings, progress=None) -> list[Row]:
+    """Rows ``limits_milp_horizon``: the certificate on shorter sets, longest closing horizon named."""
+    rows = []
+    for name, loop in loops.items():
+        closed = []
+        for horizon in s.milp_horizons:
+            joint = test16_box(horizon)
+            if progress:
+                progress(f"{name} MILP horizon={horizon:g}")
+            c = certify(loop, joint, time_limit=s.milp_time_limit, seed=s.seed)
+            if c.gap <= CERTIFIED_GAP:
+                closed.append(horizon)
+            rows.append(Row("limits_milp_horizon", f"{name} + diesel limits, dt={loop.dt:g} s, horizon {horizon:g} s "
+                            f"({joint.n_periods} periods), {s.milp_time_limit:g} s limit", c.solve_time,
+                            note=_milp_note(c), ours_peak=c.upper))
+        longest = f"longest closing horizon {max(closed):g} s" if closed else "closes at none of the horizons tried"
+        rows.append(Row("limits_milp_horizon", f"{name}: horizons tried {', '.join(f'{h:g}' for h in s.milp_horizons)} s",
+                        math.nan, note=longest))
+    return rows
+
+
+def landscape_rows(loops: dict[str, LimitedLoop], joint: JointSet, found: dict, s: LimitsSettings,
+                   progress=None) -> list[Row]:
+    """Rows ``limits_landscape``: where the falsifier ends from many seeds, against the default run."""
+    rows = []
+    for name, loop in loops.items():
+        if progress:
+            progress(f"{name} landscape, {s.landscape_starts} seeds")
+        t0 = time.perf_counter()
+        values = [falsify(loop, joint, seed=k, patience=None, n_random_seeds=LANDSCAPE_RANDOM_SEEDS).value
+                  for k in range(s.landscape_starts)]
+        best = max(range(len(values)), key=values.__getitem__)
+        rows.append(Row("limits_landscape", f"{name} + diesel limits, dt={loop.dt:g} s: falsify from "
+                        f"{s.landscape_starts} seeds, patience off", time.perf_counter() - t0,
+                        note=f"max {values[best]:.4f} Hz (seed {best}), median {statistics.median(values):.4f}, "
+                             f"min {min(values):.4f}; the default run (seed {s.seed}) {found[name].value:.4f} Hz",
+                        ours_peak=values[best]))
+    return rows
+
+
 def inactive_rows(joint: JointSet) -> list[Row]:
     """Rows ``limits_inactive``: wide limits give the linear engine's value as both bounds."""
     wide = (RateLimit("dP_DG", math.inf), Saturation("dP_DG", -math.inf, math.inf))
@@ -235,6 +286,7 @@ def run(s: LimitsSettings = FULL, backend: str = "auto", progress=None) -> list[
     loops = limited_loops()
     rows, found = search_rows(loops, joint, s, backend, progress)
     rows += milp_rows(loops, joint, found, s, progress)
+    rows += horizon_rows(loops, s, progress) + landscape_rows(loops, joint, found, s, progress)
     return rows + inactive_rows(joint)
 
 
