@@ -32,9 +32,9 @@ x = 0). The paper's LFC loops with :data:`controllers.DIESEL_LIMITS` are such a 
 integrators wind up behind the GRC and the output limit, so the raw diesel set-point of a
 falsified trajectory itself swings by ±15–33 p.u. against a ±0.5 p.u. band. On the Table 3
 test-16 box over 20 s at dt = 0.02 s the root bound is then the a-priori ceiling (Integral
-78.47 Hz, DOBC 11.13 Hz): in HiGHS and in SCIP 10 alike (120 s, one node each), and even with
-the peak's sample and sign fixed, so that no choice of sample is left to relax (root bound 77.79
-and 11.13 Hz, each that sample's own ceiling). The choice of sample is a second weakness, on
+78.47 Hz, DOBC 11.13 Hz) in HiGHS and in SCIP 10 alike (120 s, neither leaves the root node),
+and so it stays with the peak's sample and sign fixed, no choice of sample left to relax (root
+bound 77.79 and 11.13 Hz, each that sample's own ceiling). The choice of sample is a second weakness, on
 short horizons: one binary per (sample, sign) under Σ b = 1 lets the relaxation spread b and
 keep t at its ceiling, so on a 2 s horizon (10 periods, 292 binaries) the bound stayed at the
 ceiling through 3 434 nodes in 60 s, while the MILP of each single sample closes in 15–20 s.
