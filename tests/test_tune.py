@@ -7,6 +7,7 @@ import json
 import copy
 import itertools
 import math
+import shutil
 import tomllib
 
 import numpy as np
@@ -226,17 +227,21 @@ def test_comparison_beside_the_paper_tuning(small_run):
     assert {"Table 3 ramp set", "Table 3 tv set", "Table 3 sum_budget set"} <= set(cmp["quantity"])
 
 
-def test_resume_replays_without_recomputation(small_run, tmp_path):
-    spec, out, _ = small_run
-    import shutil
-
+def _copy_without_table(out, tmp_path):
+    """A copy of the run folder ``out`` without its ``tune.csv``, for a resume to write again."""
     copy_dir = tmp_path / "copy"
     shutil.copytree(out, copy_dir)
+    (copy_dir / "tune.csv").unlink()
+    return copy_dir
+
+
+def test_resume_replays_without_recomputation(small_run, tmp_path):
+    spec, out, _ = small_run
+    copy_dir = _copy_without_table(out, tmp_path)
     chunks = sorted((copy_dir / "chunks").glob("pt-*.pkl"))
     for p in chunks[::3]:
         p.unlink()
     # The store resumes from a complete folder's verified chunks: the removed ones are missing.
-    (copy_dir / "tune.csv").unlink()
     summary = run_campaign(spec, copy_dir, executor=InProcessExecutor(), resume=True)
     assert summary.computed == len(chunks[::3])
     assert (copy_dir / "tune.csv").read_bytes() == (out / "tune.csv").read_bytes()
@@ -492,12 +497,8 @@ def test_limited_optimum_is_certified_once(limited_run):
 
 
 def test_limited_resume_reads_the_points_and_the_certificate(limited_run, tmp_path):
-    import shutil
-
     spec, out, _ = limited_run
-    copy_dir = tmp_path / "copy"
-    shutil.copytree(out, copy_dir)
-    (copy_dir / "tune.csv").unlink()
+    copy_dir = _copy_without_table(out, tmp_path)
     # Nothing recomputed, the certificate included: the deterministic falsification replays the same search.
     summary = run_campaign(spec, copy_dir, executor=InProcessExecutor(), resume=True)
     assert summary.computed == 0

@@ -45,7 +45,7 @@ from controllers import LimitedLoop, simulate, simulate_limited
 from ..spec.limits_spec import limit_label
 from ..spec.sources import WorstCaseSource
 
-__all__ = ["CERTIFIED", "LOWER_ONLY", "limited_worst", "limit_stem", "limit_columns", "active_masks"]
+__all__ = ["CERTIFIED", "LOWER_ONLY", "limited_worst", "falsify_source", "limit_stem", "limit_columns", "active_masks"]
 
 CERTIFIED = "certified"
 """Status of a row whose MILP gap closed to the source's ``certified_gap``."""
@@ -86,6 +86,15 @@ def limit_columns(src) -> tuple[str, str, str, str]:
     return f"{c}_lower", f"{c}_upper", f"{c}_linear", "bound_linear" if src.objective == "peak" else f"{c}_bound_linear"
 
 
+def falsify_source(lim: LimitedLoop, joint, output: str, src):
+    """:func:`worstcase.falsify` of ``output`` with a worst-case source's objective and search
+    settings (``max_simulations``, ``search_seeds`` random vertices, ``search_seed``)."""
+    from worstcase import falsify
+
+    return falsify(lim, joint, output, objective=src.objective, max_simulations=src.max_simulations,
+                   n_random_seeds=src.search_seeds, seed=src.search_seed)
+
+
 def limited_worst(loop, lim: LimitedLoop, item, ctx, joint, output: str) -> tuple[dict, dict]:
     """The row (and trace) of one worst-case item on a limited plant (module docstring).
 
@@ -102,14 +111,13 @@ def limited_worst(loop, lim: LimitedLoop, item, ctx, joint, output: str) -> tupl
     output : str
         The output whose objective (the source's) is bounded.
     """
-    from worstcase import CertificateError, SolverError, certify, falsify, objective, to_inputs, worst_case
+    from worstcase import CertificateError, SolverError, certify, objective, to_inputs, worst_case
 
     src = item.scenario.source
     sc = item.scenario
     linear = worst_case(loop, joint, src.objective, output)
     sign = objective(src.objective).sign  # the registry reports the nadir as a minimum; the bounds maximise
-    fal = falsify(lim, joint, output, objective=src.objective, max_simulations=src.max_simulations,
-                  n_random_seeds=src.search_seeds, seed=src.search_seed)
+    fal = falsify_source(lim, joint, output, src)
     lower_col, upper_col, linear_col, linear_bound_col = limit_columns(src)
     row = {linear_col: sign * float(linear.value), linear_bound_col: sign * float(linear.bound),
            "falsify_simulations": int(fal.simulations), "falsify_s": float(fal.solve_time), "method": "falsify+milp"}

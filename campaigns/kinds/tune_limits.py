@@ -26,7 +26,7 @@ import math
 
 from ..spec.limited_loops import limited_loop_of
 from ..spec.tune_spec import CERTIFIED_OBJECTIVE, FALSIFIED_OBJECTIVE
-from .limits import CERTIFIED, LOWER_ONLY, limit_columns, limited_worst
+from .limits import CERTIFIED, LOWER_ONLY, falsify_source, limit_columns, limited_worst
 
 __all__ = ["CERTIFICATE_PREFIX", "LINEAR_MINIMISED", "MINIMISED", "limited_bounds", "minimised", "point_status"]
 
@@ -76,8 +76,6 @@ def limited_bounds(loop, item, ctx, joint, output: str, certify: bool) -> tuple[
     ValueError
         If trajectories are asked for without the certificate.
     """
-    from worstcase import falsify
-
     sc = item.scenario
     src = sc.source
     lim = limited_loop_of(sc.plant, sc.loop.dt, sc.loop.delay, item.design)
@@ -88,8 +86,7 @@ def limited_bounds(loop, item, ctx, joint, output: str, certify: bool) -> tuple[
     if ctx.traces:
         raise ValueError(f"limited_bounds: traces={ctx.traces!r}: the trajectories of a limited loop come with its "
                          "certificate (certify=True)")
-    fal = falsify(lim, joint, output, max_simulations=src.max_simulations, n_random_seeds=src.search_seeds,
-                  seed=src.search_seed)
+    fal = falsify_source(lim, joint, output, src)
     row = {lower_col: float(fal.value), upper_col: math.nan, "gap": math.nan, "status": LOWER_ONLY,
            "peak_time": float(fal.t_peak), "falsify_simulations": int(fal.simulations),
            "falsify_s": float(fal.solve_time), "method": "falsify", "solve_s": float(fal.solve_time)}

@@ -193,27 +193,31 @@ def _milp_note(c) -> str:
             f"incumbent passed: {c.warm_start})")
 
 
+def _certificate_row(kind: str, case: str, loop: LimitedLoop, joint: JointSet, s: LimitsSettings, progress=None,
+                     incumbent=None, target: bool = False) -> tuple[Row, bool]:
+    """One certificate row (``target``: the note says whether the 1 % gap is met) and whether it closed."""
+    if progress:
+        progress(f"{kind}: {case}")
+    c = certify(loop, joint, incumbent=incumbent, time_limit=s.milp_time_limit, seed=s.seed)
+    closed = c.gap <= CERTIFIED_GAP
+    note = _milp_note(c) + (f"; target gap ≤ 1 % {'met' if closed else 'MISSED'}" if target else "")
+    return Row(kind, f"{case}, {s.milp_time_limit:g} s limit", c.solve_time, note=note, ours_peak=c.upper), closed
+
+
 def milp_rows(loops: dict[str, LimitedLoop], joint: JointSet, incumbents: dict, s: LimitsSettings,
               progress=None) -> list[Row]:
     """Rows ``limits_milp`` (dt = DT) and ``limits_milp_dt`` (coarser dt, finest closing one named)."""
     rows = []
     for name, loop in loops.items():
-        if progress:
-            progress(f"{name} MILP dt={loop.dt:g}")
-        c = certify(loop, joint, incumbent=incumbents[name], time_limit=s.milp_time_limit, seed=s.seed)
-        met = "met" if c.gap <= 0.01 else "MISSED"
-        rows.append(Row("limits_milp", f"{name} + diesel limits, dt={loop.dt:g} s, {s.milp_time_limit:g} s limit",
-                        c.solve_time, note=_milp_note(c) + f"; target gap ≤ 1 % {met}", ours_peak=c.upper))
-        closed = [loop.dt] if c.gap <= 0.01 else []
+        row, ok = _certificate_row("limits_milp", f"{name} + diesel limits, dt={loop.dt:g} s", loop, joint, s,
+                                   progress, incumbents[name], target=True)
+        rows.append(row)
+        closed = [loop.dt] if ok else []
         for dt in s.milp_dts:
-            coarse = limited_loops(dt)[name]
-            if progress:
-                progress(f"{name} MILP dt={dt:g}")
-            cd = certify(coarse, joint, time_limit=s.milp_time_limit, seed=s.seed)
-            if cd.gap <= 0.01:
-                closed.append(dt)
-            rows.append(Row("limits_milp_dt", f"{name} + diesel limits, dt={dt:g} s, {s.milp_time_limit:g} s limit",
-                            cd.solve_time, note=_milp_note(cd), ours_peak=cd.upper))
+            row, ok = _certificate_row("limits_milp_dt", f"{name} + diesel limits, dt={dt:g} s",
+                                       limited_loops(dt)[name], joint, s, progress)
+            rows.append(row)
+            closed += [dt] if ok else []
         tried = sorted({loop.dt, *s.milp_dts})
         finest = f"finest closing dt {min(closed):g} s" if closed else "closes at none of the dt tried"
         rows.append(Row("limits_milp_dt", f"{name}: dt tried {', '.join(f'{d:g}' for d in tried)} s", math.nan,
@@ -228,14 +232,10 @@ def horizon_rows(loops: dict[str, LimitedLoop], s: LimitsSettings, progress=None
         closed = []
         for horizon in s.milp_horizons:
             joint = test16_box(horizon)
-            if progress:
-                progress(f"{name} MILP horizon={horizon:g}")
-            c = certify(loop, joint, time_limit=s.milp_time_limit, seed=s.seed)
-            if c.gap <= CERTIFIED_GAP:
-                closed.append(horizon)
-            rows.append(Row("limits_milp_horizon", f"{name} + diesel limits, dt={loop.dt:g} s, horizon {horizon:g} s "
-                            f"({joint.n_periods} periods), {s.milp_time_limit:g} s limit", c.solve_time,
-                            note=_milp_note(c), ours_peak=c.upper))
+            row, ok = _certificate_row("limits_milp_horizon", f"{name} + diesel limits, dt={loop.dt:g} s, horizon "
+                                       f"{horizon:g} s ({joint.n_periods} periods)", loop, joint, s, progress)
+            rows.append(row)
+            closed += [horizon] if ok else []
         longest = f"longest closing horizon {max(closed):g} s" if closed else "closes at none of the horizons tried"
         rows.append(Row("limits_milp_horizon", f"{name}: horizons tried {', '.join(f'{h:g}' for h in s.milp_horizons)} s",
                         math.nan, note=longest))
